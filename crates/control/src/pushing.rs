@@ -30,6 +30,25 @@ pub enum FormulationKind {
     Constrained,
 }
 
+impl FormulationKind {
+    /// Every formulation, in the order benchmarks and the suite report them.
+    pub const ALL: [FormulationKind; 2] = [FormulationKind::Baseline, FormulationKind::Constrained];
+
+    /// Short name (as in the config files).
+    pub fn name(self) -> &'static str {
+        match self {
+            FormulationKind::Baseline => "baseline",
+            FormulationKind::Constrained => "constrained",
+        }
+    }
+
+    /// Whether `solver` solves this formulation exactly (the closed form ignores inequality
+    /// rows, so it is exact only for the unconstrained baseline).
+    pub fn solved_exactly_by(self, solver: SolverKind) -> bool {
+        solver != SolverKind::ClosedForm || self == FormulationKind::Baseline
+    }
+}
+
 /// Which solver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -40,6 +59,25 @@ pub enum SolverKind {
     Clarabel,
     /// OSQP, updated in place and warm-started (needs the `osqp` feature).
     Osqp,
+}
+
+impl SolverKind {
+    /// Every solver this build has (OSQP only with the `osqp` feature).
+    pub const AVAILABLE: &'static [SolverKind] = &[
+        SolverKind::ClosedForm,
+        SolverKind::Clarabel,
+        #[cfg(feature = "osqp")]
+        SolverKind::Osqp,
+    ];
+
+    /// Short name (as in the config files).
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::ClosedForm => "closed_form",
+            SolverKind::Clarabel => "clarabel",
+            SolverKind::Osqp => "osqp",
+        }
+    }
 }
 
 pub use attendant_problems::pushing::PushingTuning;

@@ -306,7 +306,7 @@ impl PushingController {
             FormulationKind::Constrained => Box::new(Constrained::new(problem).map_err(map)?),
         };
         let solver = match cfg.solver {
-            SolverKind::ClosedForm => Solver::ClosedForm(ClosedForm),
+            SolverKind::ClosedForm => Solver::ClosedForm(ClosedForm::default()),
             SolverKind::Clarabel => {
                 let mut s = ClarabelQp::new(cfg.clarabel).map_err(|e| {
                     ControlError::Config(FieldError::new("clarabel", e.to_string()))
@@ -454,25 +454,33 @@ impl PushingController {
         let demand = demand_with_accel(&pin);
         let steer = self.steering.step(demand, g.handle_offset_m, dt);
         pin.beta_rad = steer.beta_rad;
+        let solver: &mut dyn QpSolver = match &mut self.solver {
+            Solver::ClosedForm(s) => s,
+            Solver::Clarabel(s) => s.as_mut(),
+            #[cfg(feature = "osqp")]
+            Solver::Osqp(s) => s.as_mut(),
+        };
         let result = match self.formulation.update(&pin) {
-            Ok(()) => match &mut self.solver {
-                Solver::ClosedForm(s) => s.solve(self.formulation.data()),
-                Solver::Clarabel(s) => s.solve(self.formulation.data()),
-                #[cfg(feature = "osqp")]
-                Solver::Osqp(s) => s.solve(self.formulation.data()),
-            },
+            Ok(()) => solver.solve(self.formulation.data()),
             Err(_) => SolveResult {
                 status: SolveStatus::BadData,
                 ..Default::default()
             },
         };
-        let mut decision = self.formulation.decode(&result.z);
-        let worst = self
-            .formulation
-            .data()
-            .worst_row(&result.z)
-            .map(|w| (w.row, w.amount));
-        if result.status.usable() && decision.lean_rad.iter().all(|v| v.is_finite()) {
+        let z = solver.solution();
+        let usable = result.status.usable() && z.len() == self.formulation.data().n();
+        let (mut decision, worst) = if usable {
+            (
+                self.formulation.decode(z),
+                self.formulation
+                    .data()
+                    .worst_row(z)
+                    .map(|w| (w.row, w.amount)),
+            )
+        } else {
+            (PushingDecision::default(), None)
+        };
+        if usable && decision.lean_rad.iter().all(|v| v.is_finite()) {
             if worst.is_some_and(|(_, a)| a > 1e-6) && status == PushingStatus::Ok {
                 status = PushingStatus::ConstraintViolated;
             }

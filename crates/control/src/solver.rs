@@ -5,8 +5,9 @@
 use attendant_problems::qp::{ConeBlock, QpData};
 use serde::{Deserialize, Serialize};
 
-/// Largest problem size the allocation-free closed form handles.
-pub const MAX_VARS: usize = 8;
+/// Largest problem the closed form handles (it factorizes on the stack; the MPC's larger
+/// problems go to Clarabel or OSQP).
+pub const CLOSED_FORM_MAX_VARS: usize = 8;
 
 /// Outcome of a solve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -33,13 +34,11 @@ impl SolveStatus {
     }
 }
 
-/// A solution.
+/// The outcome of a solve; the solution vector itself is [`QpSolver::solution`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SolveResult {
     /// Status.
     pub status: SolveStatus,
-    /// Solution (first `n` entries meaningful).
-    pub z: [f64; MAX_VARS],
     /// Iterations used (0 for the closed form).
     pub iterations: u32,
 }
@@ -58,13 +57,19 @@ pub trait QpSolver {
     fn name(&self) -> &'static str;
     /// Solves the problem in `data` (same sparsity on every call after the first).
     fn solve(&mut self, data: &QpData) -> SolveResult;
+    /// The last solve's solution, `n` entries (empty before the first solve; meaningful only
+    /// when that solve's status is usable).
+    fn solution(&self) -> &[f64];
 }
 
 /// The closed form: the unconstrained minimizer `z = −P⁻¹ q` (Eq. 20 for the baseline), by a
 /// dense Cholesky factorization on the stack. Inequality rows are ignored — it is exact only
 /// when none is active (the caller checks with `QpData::worst_row`).
 #[derive(Debug, Clone, Default)]
-pub struct ClosedForm;
+pub struct ClosedForm {
+    z: [f64; CLOSED_FORM_MAX_VARS],
+    n: usize,
+}
 
 impl QpSolver for ClosedForm {
     fn name(&self) -> &'static str {
@@ -73,8 +78,9 @@ impl QpSolver for ClosedForm {
 
     fn solve(&mut self, data: &QpData) -> SolveResult {
         let n = data.n();
+        self.n = 0;
         let mut out = SolveResult::default();
-        if n > MAX_VARS
+        if n > CLOSED_FORM_MAX_VARS
             || data
                 .cones
                 .iter()
@@ -83,7 +89,7 @@ impl QpSolver for ClosedForm {
             out.status = SolveStatus::NumericalError;
             return out;
         }
-        let mut p = [[0.0; MAX_VARS]; MAX_VARS];
+        let mut p = [[0.0; CLOSED_FORM_MAX_VARS]; CLOSED_FORM_MAX_VARS];
         for c in 0..n {
             for k in data.p.colptr[c]..data.p.colptr[c + 1] {
                 let r = data.p.rowval[k];
@@ -96,7 +102,7 @@ impl QpSolver for ClosedForm {
             return out;
         }
         // Cholesky P = L Lᵀ
-        let mut l = [[0.0; MAX_VARS]; MAX_VARS];
+        let mut l = [[0.0; CLOSED_FORM_MAX_VARS]; CLOSED_FORM_MAX_VARS];
         for i in 0..n {
             for j in 0..=i {
                 let mut s = p[i][j];
@@ -115,7 +121,8 @@ impl QpSolver for ClosedForm {
             }
         }
         // L y = −q, Lᵀ z = y
-        let mut y = [0.0; MAX_VARS];
+        let mut y = [0.0; CLOSED_FORM_MAX_VARS];
+        let z = &mut self.z;
         for i in 0..n {
             let mut s = -data.q[i];
             for k in 0..i {
@@ -126,12 +133,17 @@ impl QpSolver for ClosedForm {
         for i in (0..n).rev() {
             let mut s = y[i];
             for k in i + 1..n {
-                s -= l[k][i] * out.z[k];
+                s -= l[k][i] * z[k];
             }
-            out.z[i] = s / l[i][i];
+            z[i] = s / l[i][i];
         }
+        self.n = n;
         out.status = SolveStatus::Solved;
         out
+    }
+
+    fn solution(&self) -> &[f64] {
+        &self.z[..self.n]
     }
 }
 
@@ -265,12 +277,6 @@ impl ClarabelQp {
     /// Builds the solver (allocates; done once).
     pub fn setup(&mut self, data: &QpData) -> Result<(), SolverError> {
         data.check().map_err(SolverError::Setup)?;
-        if data.n() > MAX_VARS {
-            return Err(SolverError::Setup(format!(
-                "{} variables > {MAX_VARS}",
-                data.n()
-            )));
-        }
         let cones: Vec<clarabel::solver::SupportedConeT<f64>> = data
             .cones
             .iter()
@@ -342,12 +348,13 @@ impl QpSolver for ClarabelQp {
             _ => SolveStatus::NumericalError,
         };
         out.iterations = s.solution.iterations;
-        for (i, v) in s.solution.x.iter().take(MAX_VARS).enumerate() {
-            out.z[i] = *v;
-        }
-        if out.z.iter().any(|v| !v.is_finite()) {
+        if s.solution.x.iter().any(|v| !v.is_finite()) {
             out.status = SolveStatus::NumericalError;
         }
         out
+    }
+
+    fn solution(&self) -> &[f64] {
+        self.solver.as_ref().map_or(&[], |s| &s.solution.x)
     }
 }

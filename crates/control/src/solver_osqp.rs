@@ -11,7 +11,7 @@
 use std::borrow::Cow;
 
 pub use crate::solver::OsqpConfig;
-use crate::solver::{MAX_VARS, QpSolver, SolveResult, SolveStatus, SolverError};
+use crate::solver::{QpSolver, SolveResult, SolveStatus, SolverError};
 use attendant_problems::qp::{ConeBlock, QpData};
 
 /// A bound OSQP treats as infinite (its `OSQP_INFTY` is 1e30).
@@ -48,6 +48,8 @@ pub struct OsqpQp {
     pattern: Pattern,
     lower: Vec<f64>,
     upper: Vec<f64>,
+    /// The last solution (allocated at setup).
+    x: Vec<f64>,
 }
 
 impl std::fmt::Debug for OsqpQp {
@@ -99,6 +101,7 @@ impl OsqpQp {
             pattern: Pattern::default(),
             lower: Vec::new(),
             upper: Vec::new(),
+            x: Vec::new(),
         })
     }
 
@@ -118,12 +121,7 @@ impl OsqpQp {
     /// Builds the solver (allocates; done once per sparsity pattern).
     pub fn setup(&mut self, data: &QpData) -> Result<(), SolverError> {
         data.check().map_err(SolverError::Setup)?;
-        if data.n() > MAX_VARS {
-            return Err(SolverError::Setup(format!(
-                "{} variables > {MAX_VARS}",
-                data.n()
-            )));
-        }
+        self.x = vec![0.0; data.n()];
         self.lower = vec![0.0; data.m()];
         self.upper = vec![0.0; data.m()];
         if !fill_bounds(data, &mut self.lower, &mut self.upper) {
@@ -202,14 +200,19 @@ impl QpSolver for OsqpQp {
             | S::DualInfeasibleInaccurate(_) => SolveStatus::Infeasible,
             _ => SolveStatus::NumericalError,
         };
-        if let Some(x) = status.x() {
-            for (i, v) in x.iter().take(MAX_VARS).enumerate() {
-                out.z[i] = *v;
-            }
+        match status.x() {
+            Some(x) if x.len() == self.x.len() => self.x.copy_from_slice(x),
+            // infeasible or failed: no primal solution, the status says why
+            _ if !out.status.usable() => {}
+            _ => out.status = SolveStatus::NumericalError,
         }
-        if out.z.iter().any(|v| !v.is_finite()) {
+        if out.status.usable() && self.x.iter().any(|v| !v.is_finite()) {
             out.status = SolveStatus::NumericalError;
         }
         out
+    }
+
+    fn solution(&self) -> &[f64] {
+        &self.x
     }
 }

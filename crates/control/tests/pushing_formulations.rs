@@ -145,18 +145,19 @@ fn clarabel_equals_the_closed_form_when_no_constraint_is_active() {
         ),
     ] {
         let mut clarabel = ClarabelQp::new(unhurried()).expect("solver");
+        let mut closed = ClosedForm::default();
         for seed in 1..=200 {
             f.update(&random_input(seed, &w)).expect("update");
-            let cf = ClosedForm.solve(f.data());
+            let cf = closed.solve(f.data());
             let cl = clarabel.solve(f.data());
             assert_eq!(cf.status, SolveStatus::Solved);
             assert_eq!(cl.status, SolveStatus::Solved, "{name} seed {seed}");
             // the generous limits of cfg() are inactive at the unconstrained optimum
-            if let Some(v) = f.data().worst_row(&cf.z) {
+            if let Some(v) = f.data().worst_row(closed.solution()) {
                 assert!(v.amount < 0.0, "{name} seed {seed}: {} active", v.label);
             }
             for i in 0..f.data().n() {
-                worst = worst.max((cf.z[i] - cl.z[i]).abs());
+                worst = worst.max((closed.solution()[i] - clarabel.solution()[i]).abs());
             }
         }
     }
@@ -175,7 +176,9 @@ fn baseline_closed_form_is_eq_20() {
     let c = cfg();
     let mut f = Baseline::new(c).expect("f");
     f.update(&input).expect("update");
-    let z = ClosedForm.solve(f.data()).z;
+    let mut closed = ClosedForm::default();
+    assert_eq!(closed.solve(f.data()).status, SolveStatus::Solved);
+    let z = closed.solution();
     let a = lean_to_wrench(&c, input.handle_offset_m, input.beta_rad);
     let d = steady_state_demand(&input.params, input.rear_track_m, input.speed_des);
     let am = nalgebra::Matrix2::new(a[0][0], a[0][1], a[1][0], a[1][1]);
@@ -204,21 +207,23 @@ fn constraints_bind_and_are_named() {
     input.speed_des.forward_m_s = 0.4;
     input.lean_prev_rad = [0.0, 0.0];
     f.update(&input).expect("update");
-    let r = ClarabelQp::new(unhurried()).expect("s").solve(f.data());
-    assert_eq!(r.status, SolveStatus::Solved);
+    let mut clarabel = ClarabelQp::new(unhurried()).expect("s");
+    assert_eq!(clarabel.solve(f.data()).status, SolveStatus::Solved);
+    let z = clarabel.solution();
     assert!(
-        (r.z[2] - 0.05).abs() < 1e-6,
+        (z[2] - 0.05).abs() < 1e-6,
         "acceleration bound binds: {}",
-        r.z[2]
+        z[2]
     );
-    let unconstrained = ClosedForm.solve(f.data());
-    let v = f.data().worst_row(&unconstrained.z).expect("rows");
+    let mut closed = ClosedForm::default();
+    let _ = closed.solve(f.data());
+    let v = f.data().worst_row(closed.solution()).expect("rows");
     assert!(
         v.amount > 0.0 && v.label.starts_with("chair_accel") || v.label.starts_with("lean"),
         "{v:?}"
     );
     // Clarabel's answer respects every row
-    let vw = f.data().worst_row(&r.z).expect("rows");
+    let vw = f.data().worst_row(z).expect("rows");
     assert!(vw.amount < 1e-7, "{vw:?}");
 }
 

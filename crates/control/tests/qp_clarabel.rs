@@ -9,12 +9,12 @@ fn clarabel_solves_every_shared_problem() {
         let mut solver = ClarabelQp::new(unhurried()).expect("solver");
         let r = solver.solve(&p.qp);
         assert_eq!(r.status, SolveStatus::Solved, "{}", p.name);
-        let err = p.max_error(&r.z);
+        let err = p.max_error(solver.solution());
         assert!(
             err < 1e-7,
             "{}: error {err} ({:?})",
             p.name,
-            &r.z[..p.solution.len()]
+            solver.solution()
         );
     }
 }
@@ -36,14 +36,15 @@ fn clarabel_updated_in_place_matches_a_fresh_solver() {
         qp.q[0] = -2.0 * s;
         qp.b[0] = 0.5 + 0.2 * k as f64;
         let updated = warm.solve(&qp);
-        let fresh = ClarabelQp::new(unhurried()).expect("solver").solve(&qp);
+        let mut fresh = ClarabelQp::new(unhurried()).expect("solver");
+        let _ = fresh.solve(&qp);
         assert_eq!(updated.status, SolveStatus::Solved);
         for i in 0..2 {
             assert!(
-                (updated.z[i] - fresh.z[i]).abs() < 1e-8,
+                (warm.solution()[i] - fresh.solution()[i]).abs() < 1e-8,
                 "k {k}: {:?} vs {:?}",
-                updated.z,
-                fresh.z
+                warm.solution(),
+                fresh.solution()
             );
         }
     }

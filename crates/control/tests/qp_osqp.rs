@@ -30,7 +30,7 @@ fn osqp_solves_every_shared_problem() {
         let mut solver = OsqpQp::new(unhurried()).expect("solver");
         let r = solver.solve(&p.qp);
         assert_eq!(r.status, SolveStatus::Solved, "{}", p.name);
-        let err = p.max_error(&r.z);
+        let err = p.max_error(solver.solution());
         println!(
             "{}: |z − z*| = {err:.2e} in {} iterations",
             p.name, r.iterations
@@ -39,7 +39,7 @@ fn osqp_solves_every_shared_problem() {
             err < 1e-6,
             "{}: error {err} ({:?})",
             p.name,
-            &r.z[..p.solution.len()]
+            solver.solution()
         );
     }
 }
@@ -55,17 +55,16 @@ fn osqp_updated_in_place_and_warm_started_matches_a_fresh_solver() {
         qp.q[0] = -2.0 * s;
         qp.b[0] = 0.5 + 0.2 * k as f64;
         let updated = warm.solve(&qp);
-        let fresh = OsqpQp::new(unhurried()).expect("solver").solve(&qp);
+        let mut fresh_solver = OsqpQp::new(unhurried()).expect("solver");
+        let fresh = fresh_solver.solve(&qp);
         assert_eq!(updated.status, SolveStatus::Solved, "k {k}");
         assert_eq!(fresh.status, SolveStatus::Solved, "k {k}");
-        for i in 0..qp.n() {
-            assert!(
-                (updated.z[i] - fresh.z[i]).abs() < 1e-6,
-                "k {k}: {:?} vs {:?}",
-                updated.z,
-                fresh.z
-            );
-        }
+        let (zu, zf) = (warm.solution(), fresh_solver.solution());
+        let diff = (0..qp.n())
+            .map(|i| (zu[i] - zf[i]).abs())
+            .fold(0.0, f64::max);
+        println!("k {k}: |updated − fresh| = {diff:.2e}");
+        assert!(diff < 1e-6, "k {k}: {zu:?} vs {zf:?}");
     }
     // the same data again: the warm start is the answer, so ADMM stops at once
     let again = warm.solve(&qp);

@@ -66,6 +66,7 @@ fn input(k: u64, chair: &WheelchairModel) -> PushingControllerInput {
         params: chair.parameters(),
         hands_t_m: Some([[0.38, 0.21, 0.81], [0.38, -0.21, 0.81]]),
         frame_yaw_rad: 0.0,
+        com_lean_rad: None,
     }
 }
 

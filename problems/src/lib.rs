@@ -7,6 +7,7 @@
 //! (Clarabel's standard form; K is a product of zero cones — equalities — and non-negative
 //! cones — `A z ≤ b`), with every constraint row labelled so a violation can be named.
 
+pub mod mpc;
 pub mod pushing;
 pub mod qp;
 pub mod test_problems;

@@ -134,10 +134,13 @@ pub struct PushingInput {
     pub lean_prev_rad: [f64; 2],
     /// Tick length, s.
     pub dt_s: f64,
+    /// The measured present the predictive formulation starts from (ignored by the
+    /// quasi-static ones).
+    pub prediction: crate::mpc::PredictionState,
 }
 
 impl PushingInput {
-    fn check(&self) -> Result<(), ProblemError> {
+    pub(crate) fn check(&self) -> Result<(), ProblemError> {
         let p = self.params.to_vector();
         let vals = [
             ("params", p.iter().all(|v| v.is_finite())),
@@ -199,6 +202,8 @@ pub struct PushingDecision {
     pub lean_rad: [f64; 2],
     /// The chair acceleration the plan assumes [v̇, ω̇] (zero for the baseline).
     pub accel: [f64; 2],
+    /// The steering angle β the plan chose, rad (`None`: the steering controller's, Sec. IV-B).
+    pub beta_rad: Option<f64>,
 }
 
 /// A pushing formulation: fills its QP in place and reads a solution back.
@@ -211,6 +216,11 @@ pub trait PushingFormulation {
     fn update(&mut self, input: &PushingInput) -> Result<(), ProblemError>;
     /// Interprets a solution vector.
     fn decode(&self, z: &[f64]) -> PushingDecision;
+    /// Told the solution the controller used (a predictive formulation linearizes the next
+    /// tick about it); the quasi-static formulations keep no state.
+    fn accept(&mut self, _z: &[f64]) {}
+    /// Told the solve failed (a predictive formulation then linearizes about the present).
+    fn reject(&mut self) {}
 }
 
 fn dense_upper(n: usize) -> CscMatrix {
@@ -302,6 +312,7 @@ impl PushingFormulation for Baseline {
         PushingDecision {
             lean_rad: [z[0], z[1]],
             accel: [0.0, 0.0],
+            beta_rad: None,
         }
     }
 }
@@ -446,6 +457,7 @@ impl PushingFormulation for Constrained {
         PushingDecision {
             lean_rad: [z[0], z[1]],
             accel: [z[2], z[3]],
+            beta_rad: None,
         }
     }
 }

@@ -184,28 +184,33 @@ impl QpData {
     }
 
     /// The most violated (or, if none is violated, the tightest) constraint at `z`;
-    /// `None` without constraints. Allocation-free.
+    /// `None` without constraints. Allocation-free: `Az` is accumulated on the stack in blocks of
+    /// rows, one pass over `A` per block.
     pub fn worst_row(&self, z: &[f64]) -> Option<Violation> {
+        const BLOCK: usize = 128;
+        let m = self.m();
+        if m == 0 || z.len() < self.a.ncols {
+            return None;
+        }
+        // the cone of every row, block by block
         let mut worst: Option<Violation> = None;
-        let mut row = 0;
-        for cone in &self.cones {
-            let (count, equality) = match cone {
-                ConeBlock::Zero(k) => (*k, true),
-                ConeBlock::NonNeg(k) => (*k, false),
-            };
-            for r in row..row + count {
-                let mut az = 0.0;
-                for c in 0..self.a.ncols {
-                    for k in self.a.colptr[c]..self.a.colptr[c + 1] {
-                        if self.a.rowval[k] == r {
-                            az += self.a.nzval[k] * z[c];
-                        }
+        let mut r0 = 0;
+        while r0 < m {
+            let r1 = (r0 + BLOCK).min(m);
+            let mut az = [0.0; BLOCK];
+            for c in 0..self.a.ncols {
+                for k in self.a.colptr[c]..self.a.colptr[c + 1] {
+                    let r = self.a.rowval[k];
+                    if (r0..r1).contains(&r) {
+                        az[r - r0] += self.a.nzval[k] * z[c];
                     }
                 }
-                let amount = if equality {
-                    (az - self.b[r]).abs()
+            }
+            for r in r0..r1 {
+                let amount = if self.row_is_equality(r) {
+                    (az[r - r0] - self.b[r]).abs()
                 } else {
-                    az - self.b[r]
+                    az[r - r0] - self.b[r]
                 };
                 if worst.is_none_or(|w| amount > w.amount) {
                     worst = Some(Violation {
@@ -215,8 +220,24 @@ impl QpData {
                     });
                 }
             }
-            row += count;
+            r0 = r1;
         }
         worst
+    }
+
+    /// Whether row `r` is an equality (zero cone).
+    pub fn row_is_equality(&self, r: usize) -> bool {
+        let mut start = 0;
+        for cone in &self.cones {
+            let (count, equality) = match cone {
+                ConeBlock::Zero(k) => (*k, true),
+                ConeBlock::NonNeg(k) => (*k, false),
+            };
+            if r < start + count {
+                return equality;
+            }
+            start += count;
+        }
+        false
     }
 }

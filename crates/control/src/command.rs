@@ -69,6 +69,10 @@ pub struct ShapedCommand {
     pub accel_m_s2: f64,
     /// Yaw acceleration, rad/s².
     pub yaw_accel_rad_s2: f64,
+    /// The speed the shaped command is ramping to (the clamped goal), m/s.
+    pub goal_v_m_s: f64,
+    /// The yaw rate it is ramping to, rad/s.
+    pub goal_omega_rad_s: f64,
     /// Status.
     pub status: CommandStatus,
 }
@@ -145,6 +149,8 @@ impl CommandShaper {
             omega_rad_s: self.out.omega_rad_s + dw,
             accel_m_s2: if dt > 0.0 { dv / dt } else { 0.0 },
             yaw_accel_rad_s2: if dt > 0.0 { dw / dt } else { 0.0 },
+            goal_v_m_s: v_goal,
+            goal_omega_rad_s: w_goal,
             status,
         };
         self.out

@@ -7,6 +7,7 @@ use attendant_interface::{ChairTracking, Sample};
 use attendant_model::FieldError;
 use attendant_model::validate::{non_negative, positive};
 use attendant_model::wheelchair::{InertialParameters, WheelchairGeometry, WheelchairSpeed};
+use attendant_problems::mpc::{LeanResponse, Mpc, MpcConfig, PredictionState, SteeringLimits};
 use attendant_problems::pushing::{
     Baseline, Constrained, PushingConfig, PushingDecision, PushingFormulation, PushingInput,
     demand_with_accel,
@@ -28,17 +29,25 @@ pub enum FormulationKind {
     Baseline,
     /// Lean, lean-rate, acceleration, arm-force and workspace constraints, acceleration term.
     Constrained,
+    /// Linearized MPC over a horizon: lean response and chair dynamics, lean and steering
+    /// commands as decisions, comfort costs (`docs/mpc.md`).
+    Mpc,
 }
 
 impl FormulationKind {
     /// Every formulation, in the order benchmarks and the suite report them.
-    pub const ALL: [FormulationKind; 2] = [FormulationKind::Baseline, FormulationKind::Constrained];
+    pub const ALL: [FormulationKind; 3] = [
+        FormulationKind::Baseline,
+        FormulationKind::Constrained,
+        FormulationKind::Mpc,
+    ];
 
     /// Short name (as in the config files).
     pub fn name(self) -> &'static str {
         match self {
             FormulationKind::Baseline => "baseline",
             FormulationKind::Constrained => "constrained",
+            FormulationKind::Mpc => "mpc",
         }
     }
 
@@ -115,6 +124,21 @@ pub struct PushingControllerConfig {
     /// OSQP settings (defaults if absent; used with `solver = "osqp"`).
     #[serde(default)]
     pub osqp: crate::solver::OsqpConfig,
+    /// The predictive formulation (required with `formulation = "mpc"`).
+    #[serde(default)]
+    pub mpc: Option<MpcSection>,
+}
+
+/// `[mpc]`: the predictive formulation and how the controller feeds it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpcSection {
+    /// The formulation (horizon, lean-response model, weights).
+    pub problem: MpcConfig,
+    /// Gains of the lean observer that gives the MPC its initial lean state: each tick the
+    /// fitted lean response predicts [φ, φ̇] from the applied command, then the measured CoM
+    /// lean corrects it, `φ += L₀ e`, `φ̇ += L₁ e / dt` (e = measured − predicted; 0 … 1).
+    pub lean_observer_gain: [f64; 2],
 }
 
 impl PushingControllerConfig {
@@ -134,7 +158,26 @@ impl PushingControllerConfig {
         positive("fallback_lean_decay_rad_s", self.fallback_lean_decay_rad_s)?;
         self.osqp
             .validate()
-            .map_err(|e| FieldError::new("osqp", e.to_string()))
+            .map_err(|e| FieldError::new("osqp", e.to_string()))?;
+        match (&self.mpc, self.formulation) {
+            (None, FormulationKind::Mpc) => Err(FieldError::new(
+                "mpc",
+                "formulation = \"mpc\" needs an [mpc] section",
+            )),
+            (Some(m), _) => {
+                m.problem.validate().map_err(|e| e.within("mpc.problem"))?;
+                for (k, g) in m.lean_observer_gain.iter().enumerate() {
+                    if !(g.is_finite() && (0.0..=1.0).contains(g)) {
+                        return Err(FieldError::new(
+                            format!("mpc.lean_observer_gain[{k}]"),
+                            format!("must be in [0, 1], got {g}"),
+                        ));
+                    }
+                }
+                Ok(())
+            }
+            (None, _) => Ok(()),
+        }
     }
 }
 
@@ -169,6 +212,9 @@ pub struct PushingControllerInput {
     pub hands_t_m: Option<[[f64; 3]; 2]>,
     /// Heading of the current target frame {T} in {I} (the last commanded body yaw), rad.
     pub frame_yaw_rad: f64,
+    /// Measured CoM lean [x, y] in the heading frame (the balancer's estimate), rad; `None` if
+    /// unknown (the MPC's lean observer then runs on its model alone).
+    pub com_lean_rad: Option<[f64; 2]>,
 }
 
 /// Where the chair is relative to the robot, from where the hands hold its handles.
@@ -269,6 +315,42 @@ pub struct PushingController {
     params: InertialParameters,
     velocity_integral: [f64; 2],
     out: PushingControllerOutput,
+    lean_observer: Option<LeanObserver>,
+}
+
+/// The MPC's lean-state estimate [φ_x, φ̇_x, φ_y, φ̇_y] (see [`MpcSection::lean_observer_gain`]).
+#[derive(Debug, Clone, Copy)]
+struct LeanObserver {
+    response: LeanResponse,
+    gain: [f64; 2],
+    state: [f64; 4],
+    dt_s: f64,
+    ad: nalgebra::Matrix2<f64>,
+    bd: nalgebra::Vector2<f64>,
+}
+
+impl LeanObserver {
+    fn step(&mut self, command_rad: [f64; 2], measured_rad: Option<[f64; 2]>, dt_s: f64) {
+        if dt_s != self.dt_s {
+            (self.ad, self.bd) = self.response.discretize(dt_s);
+            self.dt_s = dt_s;
+        }
+        for axis in 0..2 {
+            let x = nalgebra::Vector2::new(self.state[2 * axis], self.state[2 * axis + 1]);
+            let mut x = self.ad * x + self.bd * command_rad[axis];
+            if let Some(m) = measured_rad {
+                if m[axis].is_finite() {
+                    let e = m[axis] - x[0];
+                    x[0] += self.gain[0] * e;
+                    x[1] += self.gain[1] * e / dt_s;
+                }
+            }
+            if x.iter().all(|v| v.is_finite()) {
+                self.state[2 * axis] = x[0];
+                self.state[2 * axis + 1] = x[1];
+            }
+        }
+    }
 }
 
 impl std::fmt::Debug for PushingController {
@@ -304,6 +386,39 @@ impl PushingController {
         let formulation: Box<dyn PushingFormulation + Send> = match cfg.formulation {
             FormulationKind::Baseline => Box::new(Baseline::new(problem).map_err(map)?),
             FormulationKind::Constrained => Box::new(Constrained::new(problem).map_err(map)?),
+            FormulationKind::Mpc => {
+                let section = cfg
+                    .mpc
+                    .ok_or_else(|| FieldError::new("mpc", "missing [mpc] section"))?;
+                Box::new(
+                    Mpc::new(
+                        problem,
+                        section.problem,
+                        SteeringLimits {
+                            beta_limit_rad: cfg.steering.beta_limit_deg.to_radians(),
+                            beta_rate_limit_rad_s: cfg.steering.beta_rate_limit_rad_s,
+                        },
+                        1.0 / cfg.rate_hz,
+                    )
+                    .map_err(map)?,
+                )
+            }
+        };
+        let lean_observer = match (cfg.formulation, cfg.mpc) {
+            (FormulationKind::Mpc, Some(section)) => {
+                let response = section.problem.lean_response;
+                let dt = 1.0 / cfg.rate_hz;
+                let (ad, bd) = response.discretize(dt);
+                Some(LeanObserver {
+                    response,
+                    gain: section.lean_observer_gain,
+                    state: [0.0; 4],
+                    dt_s: dt,
+                    ad,
+                    bd,
+                })
+            }
+            _ => None,
         };
         let solver = match cfg.solver {
             SolverKind::ClosedForm => Solver::ClosedForm(ClosedForm::default()),
@@ -351,6 +466,7 @@ impl PushingController {
             params: initial_params,
             velocity_integral: [0.0; 2],
             out: PushingControllerOutput::default(),
+            lean_observer,
         })
     }
 
@@ -386,6 +502,10 @@ impl PushingController {
         } else {
             1.0 / self.cfg.rate_hz
         };
+        if let Some(o) = self.lean_observer.as_mut() {
+            // the command applied over the last tick drives the model; the measurement corrects
+            o.step(self.lean_rad, input.com_lean_rad, dt);
+        }
         let mut status = PushingStatus::Ok;
         if input.params.is_physical() {
             self.params = input.params;
@@ -450,9 +570,31 @@ impl PushingController {
             beta_rad: 0.0,
             lean_prev_rad: self.lean_rad,
             dt_s: dt,
+            prediction: PredictionState {
+                speed: [chair.forward_m_s, chair.yaw_rate_rad_s],
+                lean_state: self
+                    .lean_observer
+                    .as_ref()
+                    .map_or([self.lean_rad[0], 0.0, self.lean_rad[1], 0.0], |o| o.state),
+                speed_goal: [cmd.goal_v_m_s, cmd.goal_omega_rad_s],
+                // the velocity integral has learned what the model misses (rolling
+                // resistance): the MPC's disturbance estimate (a slower chair → a deceleration)
+                accel_offset: [-integral_term[0], -integral_term[1]],
+            },
         };
         let demand = demand_with_accel(&pin);
-        let steer = self.steering.step(demand, g.handle_offset_m, dt);
+        // the quasi-static formulations take β from the steering law (Sec. IV-B); the MPC
+        // chooses β itself and the steering only bounds it
+        let predictive = self.lean_observer.is_some();
+        let mut steer = if predictive {
+            SteeringOutput {
+                beta_rad: self.steering.beta_rad(),
+                ideal_beta_rad: self.steering.beta_rad(),
+                clamped: false,
+            }
+        } else {
+            self.steering.step(demand, g.handle_offset_m, dt)
+        };
         pin.beta_rad = steer.beta_rad;
         let solver: &mut dyn QpSolver = match &mut self.solver {
             Solver::ClosedForm(s) => s,
@@ -480,6 +622,14 @@ impl PushingController {
         } else {
             (PushingDecision::default(), None)
         };
+        if usable {
+            self.formulation.accept(z);
+        } else {
+            self.formulation.reject();
+        }
+        if let (true, Some(b)) = (usable, decision.beta_rad) {
+            steer = self.steering.follow(b, dt);
+        }
         if usable && decision.lean_rad.iter().all(|v| v.is_finite()) {
             if worst.is_some_and(|(_, a)| a > 1e-6) && status == PushingStatus::Ok {
                 status = PushingStatus::ConstraintViolated;

@@ -122,6 +122,22 @@ impl Steering {
         } else {
             self.beta_rad
         };
+        self.follow(ideal, dt_s)
+    }
+
+    /// The steering angle now, rad.
+    pub fn beta_rad(&self) -> f64 {
+        self.beta_rad
+    }
+
+    /// Moves β toward `wanted_rad` (e.g. the MPC's choice) within the limit and the rate bound;
+    /// a non-finite wanted angle holds β.
+    pub fn follow(&mut self, wanted_rad: f64, dt_s: f64) -> SteeringOutput {
+        let ideal = if wanted_rad.is_finite() {
+            wanted_rad
+        } else {
+            self.beta_rad
+        };
         let lim = self.limit_rad();
         let target = ideal.clamp(-lim, lim);
         let dt = if dt_s.is_finite() && dt_s > 0.0 {

@@ -22,10 +22,7 @@ fn try_controller(
     Result<PushingController, attendant_control::ControlError>,
     WheelchairModel,
 ) {
-    let name = match formulation {
-        FormulationKind::Baseline => "baseline",
-        FormulationKind::Constrained => "constrained",
-    };
+    let name = formulation.name();
     let text =
         std::fs::read_to_string(root().join(format!("config/controller/pushing_{name}.toml")))
             .expect("cfg");
@@ -82,6 +79,7 @@ fn input(t: f64, v: f64, chair: &WheelchairModel) -> PushingControllerInput {
         params: chair.parameters(),
         hands_t_m: Some([[0.38, 0.21, 0.81], [0.38, -0.21, 0.81]]),
         frame_yaw_rad: 0.0,
+        com_lean_rad: None,
     }
 }
 
@@ -91,6 +89,7 @@ fn a_tick_allocates_nothing_with_the_closed_form_and_clarabel_is_counted() {
         (FormulationKind::Baseline, SolverKind::ClosedForm),
         (FormulationKind::Constrained, SolverKind::ClosedForm),
         (FormulationKind::Constrained, SolverKind::Clarabel),
+        (FormulationKind::Mpc, SolverKind::Clarabel),
     ] {
         let (mut c, chair) = controller(f, s);
         let _ = c.step(&input(0.0, 0.0, &chair), 0.01);

@@ -127,6 +127,7 @@ fn random_input(seed: u64, w: &WheelchairModel) -> PushingInput {
         beta_rad: 0.5 * u(),
         lean_prev_rad: [0.02 * u(), 0.02 * u()],
         dt_s: 0.01,
+        prediction: Default::default(),
     }
 }
 

@@ -2,6 +2,7 @@
 //! robot interface, with metrics and logs.
 
 pub mod command;
+pub mod lean_fit;
 pub mod log;
 pub mod paper;
 pub mod plots;

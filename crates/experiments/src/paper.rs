@@ -82,12 +82,9 @@ impl Variant {
         },
     ];
 
-    /// `baseline` / `constrained`.
+    /// `baseline` / `constrained` / `mpc`.
     pub fn name(&self) -> &'static str {
-        match self.formulation {
-            FormulationKind::Baseline => "baseline",
-            FormulationKind::Constrained => "constrained",
-        }
+        self.formulation.name()
     }
 }
 

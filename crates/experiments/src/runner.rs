@@ -445,6 +445,13 @@ impl Runner {
                             self.report.impedance[1].ee_position_h_m,
                         ]),
                         frame_yaw_rad: self.setpoint.balance.yaw_rad,
+                        // a held (stale) or fallen balancer has no fresh lean to give
+                        com_lean_rad: matches!(
+                            self.report.balance.status,
+                            attendant_control::balance::BalanceStatus::Ok
+                                | attendant_control::balance::BalanceStatus::LeanCommandClamped
+                        )
+                        .then_some(self.report.balance.com_lean_rad),
                     },
                     dt,
                 );

@@ -7,7 +7,7 @@
 //! ```text
 //!  u_k = [φc_x, φc_y, β]_k                  k = 0 … N−1   lean command (rad), steering (rad)
 //!  x_k = [v, ω, φ_x, φ̇_x, φ_y, φ̇_y]_k      k = 1 … N     chair speeds, achieved CoM lean
-//!  s   = 6 slacks of the soft state bounds (chair acceleration, arm force, workspace)
+//!  s   = 4 slacks of the soft state bounds (chair acceleration v/ω, achieved lean x/y)
 //! ```
 //! Dynamics (equality rows):
 //! * the balanced body's lean response, per axis, `φ̈ = ω_n²(g φc − φ) − 2ζω_n φ̇` (fitted to the
@@ -163,7 +163,10 @@ pub struct SteeringLimits {
 }
 
 /// Row labels of one stage's inequality rows, in order.
-pub const MPC_STAGE_ROWS: [&str; 24] = [
+/// Rows 16–19 bound the achieved lean by the tighter of the arm-force limit `|k φ| ≤ F_max`
+/// and the workspace `|k φ / K| ≤ δ` (both bound the same quantity, so only the tighter can
+/// bind); they carry that constraint's name, see [`Mpc::new`].
+pub const MPC_STAGE_ROWS: [&str; 16] = [
     "lean_x_max",
     "lean_x_min",
     "lean_y_max",
@@ -180,15 +183,19 @@ pub const MPC_STAGE_ROWS: [&str; 24] = [
     "chair_accel_min",
     "chair_yaw_accel_max",
     "chair_yaw_accel_min",
-    "arm_force_x_max",
-    "arm_force_x_min",
-    "arm_force_y_max",
-    "arm_force_y_min",
-    "workspace_x_max",
-    "workspace_x_min",
-    "workspace_y_max",
-    "workspace_y_min",
 ];
+const ARM_FORCE_ROWS: [[&str; 2]; 2] = [
+    ["arm_force_x_max", "arm_force_x_min"],
+    ["arm_force_y_max", "arm_force_y_min"],
+];
+const WORKSPACE_ROWS: [[&str; 2]; 2] = [
+    ["workspace_x_max", "workspace_x_min"],
+    ["workspace_y_max", "workspace_y_min"],
+];
+/// Inequality rows per stage.
+const STAGE_ROWS: usize = 20;
+/// Slack variables.
+const SLACKS: usize = 4;
 
 const DYNAMICS_ROWS: [&str; 6] = [
     "dynamics_v",
@@ -198,13 +205,11 @@ const DYNAMICS_ROWS: [&str; 6] = [
     "dynamics_lean_y",
     "dynamics_lean_rate_y",
 ];
-const SLACK_ROWS: [&str; 6] = [
+const SLACK_ROWS: [&str; SLACKS] = [
     "slack_accel_nonneg",
     "slack_yaw_accel_nonneg",
-    "slack_force_x_nonneg",
-    "slack_force_y_nonneg",
-    "slack_workspace_x_nonneg",
-    "slack_workspace_y_nonneg",
+    "slack_lean_x_nonneg",
+    "slack_lean_y_nonneg",
 ];
 const INPUT_VARS: [&str; 3] = ["lean_cmd_x_rad", "lean_cmd_y_rad", "beta_rad"];
 const STATE_VARS: [&str; 6] = [
@@ -215,13 +220,11 @@ const STATE_VARS: [&str; 6] = [
     "lean_y_rad",
     "lean_rate_y_rad_s",
 ];
-const SLACK_VARS: [&str; 6] = [
+const SLACK_VARS: [&str; SLACKS] = [
     "slack_accel_m_s2",
     "slack_yaw_accel_rad_s2",
-    "slack_force_x_n",
-    "slack_force_y_n",
-    "slack_workspace_x_m",
-    "slack_workspace_y_m",
+    "slack_lean_x_rad",
+    "slack_lean_y_rad",
 ];
 
 /// What a predictive formulation needs beyond the common fields of [`PushingInput`]
@@ -301,9 +304,9 @@ impl Mpc {
         positive("beta_rate_limit_rad_s", steer.beta_rate_limit_rad_s)?;
         positive("dt_s", dt_s)?;
         let n_st = mpc.horizon_steps;
-        let n = 9 * n_st + 6;
+        let n = 9 * n_st + SLACKS;
         let m_eq = 6 * n_st;
-        let m = m_eq + 24 * n_st + 6;
+        let m = m_eq + STAGE_ROWS * n_st + SLACKS;
         let mut me = Self {
             cfg,
             mpc,
@@ -334,8 +337,18 @@ impl Mpc {
         for _ in 0..n_st {
             me.qp.row_labels.extend_from_slice(&DYNAMICS_ROWS);
         }
+        let (force_bound, ws_bound) =
+            (me.arm_force_lean_bound_rad(), me.workspace_lean_bound_rad());
         for _ in 0..n_st {
             me.qp.row_labels.extend_from_slice(&MPC_STAGE_ROWS);
+            for axis in 0..2 {
+                let names = if force_bound[axis] <= ws_bound[axis] {
+                    ARM_FORCE_ROWS[axis]
+                } else {
+                    WORKSPACE_ROWS[axis]
+                };
+                me.qp.row_labels.extend_from_slice(&names);
+            }
         }
         me.qp.row_labels.extend_from_slice(&SLACK_ROWS);
         // sparsity: every entry any tick may write, found by writing a generic tick with all
@@ -352,7 +365,7 @@ impl Mpc {
                 }
             }
         }
-        for s in 0..6 {
+        for s in 0..SLACKS {
             let v = me.slack(s);
             pattern_p.insert((v, v));
         }
@@ -370,6 +383,20 @@ impl Mpc {
     /// The robot's inertia as seen at the handles along the push, `m_r l / r_z`, kg.
     pub fn robot_added_mass_kg(&self) -> f64 {
         self.cfg.robot_mass_kg * self.cfg.com_distance_m / self.cfg.handle_height_above_ball_m
+    }
+
+    /// The achieved-lean bound the arm-force limit implies per axis, `F_max / k`, rad.
+    pub fn arm_force_lean_bound_rad(&self) -> [f64; 2] {
+        let b = self.cfg.tuning.arm_force_limit_n / self.cfg.force_per_lean_n_per_rad();
+        [b, b]
+    }
+
+    /// The achieved-lean bound the workspace implies per axis, `δ K / k`, rad.
+    pub fn workspace_lean_bound_rad(&self) -> [f64; 2] {
+        let k = self.cfg.force_per_lean_n_per_rad();
+        let imp = self.cfg.impedance_stiffness_n_per_m;
+        let d = self.cfg.tuning.workspace_margin_m;
+        [d * imp[0] / k, d * imp[1] / k]
     }
 
     /// Index of input j of stage k.
@@ -426,7 +453,7 @@ impl Mpc {
                     e.insert((row, self.input(k, axis)));
                 }
             }
-            let ri = 6 * n_st + 24 * k;
+            let ri = 6 * n_st + STAGE_ROWS * k;
             for j in 0..2 {
                 e.insert((ri + 2 * j, self.input(k, j)));
                 e.insert((ri + 2 * j + 1, self.input(k, j)));
@@ -454,18 +481,16 @@ impl Mpc {
                     e.insert((row, self.slack(j)));
                 }
             }
-            for (blk, slack0) in [(16, 2), (20, 4)] {
-                for (axis, sv) in [(0, 2), (1, 4)] {
-                    for s in 0..2 {
-                        let row = ri + blk + 2 * axis + s;
-                        e.insert((row, self.state(k + 1, sv)));
-                        e.insert((row, self.slack(slack0 + axis)));
-                    }
+            for (axis, sv) in [(0, 2), (1, 4)] {
+                for s in 0..2 {
+                    let row = ri + 16 + 2 * axis + s;
+                    e.insert((row, self.state(k + 1, sv)));
+                    e.insert((row, self.slack(2 + axis)));
                 }
             }
         }
-        let rs = 6 * n_st + 24 * n_st;
-        for j in 0..6 {
+        let rs = (6 + STAGE_ROWS) * n_st;
+        for j in 0..SLACKS {
             e.insert((rs + j, self.slack(j)));
         }
         e
@@ -594,7 +619,7 @@ impl Mpc {
             }
         }
         let ws = self.mpc.weights.slack_quadratic;
-        for s in 0..6 {
+        for s in 0..SLACKS {
             let v = self.slack(s);
             if let Some(idx) = self.qp.p.index(v, v) {
                 self.qp.p.nzval[idx] += 2.0 * ws;
@@ -609,7 +634,6 @@ impl Mpc {
     /// Constraint entries that depend only on dt (lean dynamics, bounds, slack rows).
     fn fill_constant_rows(&mut self, dt_s: f64) {
         let n_st = self.mpc.horizon_steps;
-        let k_f = self.cfg.force_per_lean_n_per_rad();
         for k in 0..n_st {
             let h = self.stage_len(k, dt_s);
             let (ad, bd) = self.lean_d[usize::from(k > 0)];
@@ -629,7 +653,7 @@ impl Mpc {
                     self.qp.a.set(row, 3 * k + axis, -bd[i]);
                 }
             }
-            let ri = 6 * n_st + 24 * k;
+            let ri = 6 * n_st + STAGE_ROWS * k;
             let t = self.cfg.tuning;
             let lims = [t.lean_limit_rad, t.lateral_lean_limit_rad];
             for j in 0..2 {
@@ -671,26 +695,22 @@ impl Mpc {
                     self.qp.b[row] = acc[j] * h;
                 }
             }
-            let imp = self.cfg.impedance_stiffness_n_per_m;
-            for (blk, slack0, scale, bound) in [
-                (16, 2, [k_f, k_f], t.arm_force_limit_n),
-                (20, 4, [k_f / imp[0], k_f / imp[1]], t.workspace_margin_m),
-            ] {
-                for (axis, sv) in [(0, 2), (1, 4)] {
-                    for s in 0..2 {
-                        let sign = if s == 0 { 1.0 } else { -1.0 };
-                        let row = ri + blk + 2 * axis + s;
-                        self.qp
-                            .a
-                            .set(row, self.state(k + 1, sv), sign * scale[axis]);
-                        self.qp.a.set(row, self.slack(slack0 + axis), -1.0);
-                        self.qp.b[row] = bound;
-                    }
+            let (fb, wb) = (
+                self.arm_force_lean_bound_rad(),
+                self.workspace_lean_bound_rad(),
+            );
+            for (axis, sv) in [(0, 2), (1, 4)] {
+                for s in 0..2 {
+                    let sign = if s == 0 { 1.0 } else { -1.0 };
+                    let row = ri + 16 + 2 * axis + s;
+                    self.qp.a.set(row, self.state(k + 1, sv), sign);
+                    self.qp.a.set(row, self.slack(2 + axis), -1.0);
+                    self.qp.b[row] = fb[axis].min(wb[axis]);
                 }
             }
         }
-        let rs = 30 * n_st;
-        for j in 0..6 {
+        let rs = (6 + STAGE_ROWS) * n_st;
+        for j in 0..SLACKS {
             self.qp.a.set(rs + j, self.slack(j), -1.0);
             self.qp.b[rs + j] = 0.0;
         }
@@ -759,7 +779,7 @@ impl Mpc {
                 }
             }
         }
-        for s in 0..6 {
+        for s in 0..SLACKS {
             let v = self.slack(s);
             self.qp.q[v] = self.mpc.weights.slack_linear;
         }
@@ -910,7 +930,7 @@ impl Mpc {
 
     /// The largest slack of a solution (how far the plan needs a soft bound relaxed).
     pub fn max_slack(&self, z: &[f64]) -> f64 {
-        (0..6).map(|j| z[self.slack(j)]).fold(0.0, f64::max)
+        (0..SLACKS).map(|j| z[self.slack(j)]).fold(0.0, f64::max)
     }
 }
 

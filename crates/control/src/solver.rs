@@ -157,6 +157,15 @@ pub struct ClarabelConfig {
     pub time_limit_s: f64,
     /// Feasibility and gap tolerance (Clarabel's `tol_feas`, `tol_gap_abs`, `tol_gap_rel`).
     pub tolerance: f64,
+    /// Iterative refinement of each KKT solve (Clarabel's default, on). Off roughly halves the
+    /// MPC's solve time at a 1e-6 tolerance (measured: docs/mpc.md); the status still says
+    /// whether the tolerance was met.
+    #[serde(default = "refinement_default")]
+    pub iterative_refinement: bool,
+}
+
+fn refinement_default() -> bool {
+    true
 }
 
 impl Default for ClarabelConfig {
@@ -165,6 +174,7 @@ impl Default for ClarabelConfig {
             max_iter: 50,
             time_limit_s: 0.005,
             tolerance: 1e-9,
+            iterative_refinement: true,
         }
     }
 }
@@ -270,6 +280,7 @@ impl ClarabelQp {
             .tol_feas(self.cfg.tolerance)
             .tol_gap_abs(self.cfg.tolerance)
             .tol_gap_rel(self.cfg.tolerance)
+            .iterative_refinement_enable(self.cfg.iterative_refinement)
             .build()
             .unwrap_or_default()
     }

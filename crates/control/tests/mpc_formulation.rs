@@ -100,6 +100,7 @@ fn clarabel() -> ClarabelQp {
         max_iter: 100,
         time_limit_s: 10.0,
         tolerance: 1e-9,
+        iterative_refinement: true,
     })
     .expect("solver")
 }

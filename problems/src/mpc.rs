@@ -116,6 +116,12 @@ pub struct MpcConfig {
     pub lean_response: LeanResponse,
     /// Cost weights.
     pub weights: MpcWeights,
+    /// The robot's inertia added to the chair's forward inertia in the prediction, kg (typical
+    /// 0 … `m_r l / r_z` ≈ 56). The moment balance about the ball centre with the robot
+    /// accelerating with the chair gives `m_r g l φ = F r_z + m_r l a`, i.e. `m_r l / r_z`; in
+    /// closed loop on the simulator 0 tracks better (no step overshoot against 29–221 %), as the
+    /// fitted lean gain already absorbs part of it — both measured in docs/mpc.md.
+    pub robot_added_mass_kg: f64,
 }
 
 /// Largest horizon accepted.
@@ -131,6 +137,7 @@ impl MpcConfig {
             ));
         }
         positive("step_s", self.step_s)?;
+        non_negative("robot_added_mass_kg", self.robot_added_mass_kg)?;
         self.lean_response
             .validate()
             .map_err(|e| e.within("lean_response"))?;
@@ -380,23 +387,27 @@ impl Mpc {
         &self.mpc
     }
 
-    /// The robot's inertia as seen at the handles along the push, `m_r l / r_z`, kg.
-    pub fn robot_added_mass_kg(&self) -> f64 {
+    /// The robot's inertia as seen at the handles along the push by the moment balance about
+    /// the ball centre, `m_r l / r_z`, kg (the physical value of
+    /// [`MpcConfig::robot_added_mass_kg`]).
+    pub fn robot_inertia_at_handles_kg(&self) -> f64 {
         self.cfg.robot_mass_kg * self.cfg.com_distance_m / self.cfg.handle_height_above_ball_m
     }
 
-    /// The achieved-lean bound the arm-force limit implies per axis, `F_max / k`, rad.
+    /// The achieved-lean bound the arm-force limit implies per axis, `g F_max / k`, rad.
     pub fn arm_force_lean_bound_rad(&self) -> [f64; 2] {
-        let b = self.cfg.tuning.arm_force_limit_n / self.cfg.force_per_lean_n_per_rad();
+        let g = self.mpc.lean_response.gain;
+        let b = g * self.cfg.tuning.arm_force_limit_n / self.cfg.force_per_lean_n_per_rad();
         [b, b]
     }
 
-    /// The achieved-lean bound the workspace implies per axis, `δ K / k`, rad.
+    /// The achieved-lean bound the workspace implies per axis, `g δ K / k`, rad.
     pub fn workspace_lean_bound_rad(&self) -> [f64; 2] {
         let k = self.cfg.force_per_lean_n_per_rad();
         let imp = self.cfg.impedance_stiffness_n_per_m;
         let d = self.cfg.tuning.workspace_margin_m;
-        [d * imp[0] / k, d * imp[1] / k]
+        let g = self.mpc.lean_response.gain;
+        [g * d * imp[0] / k, g * d * imp[1] / k]
     }
 
     /// Index of input j of stage k.
@@ -745,11 +756,8 @@ impl Mpc {
         let n_st = self.mpc.horizon_steps;
         let p = &input.params;
         let mut m = mass_matrix(p);
-        // the lean accelerates the robot too: with the chair and the robot moving together
-        // along the push, the moment balance about the ball centre gives
-        // `m_r g l φ = F r_z + m_r l a` — the robot adds `m_r l / r_z` to the chair's forward
-        // inertia (docs/mpc.md)
-        m[(0, 0)] += self.robot_added_mass_kg();
+        // the lean may also accelerate the robot (MpcConfig::robot_added_mass_kg)
+        m[(0, 0)] += self.mpc.robot_added_mass_kg;
         let Some(m_inv) = m.try_inverse() else {
             return Err(ProblemError::NonFinite("mass_matrix"));
         };
@@ -783,8 +791,11 @@ impl Mpc {
             let v = self.slack(s);
             self.qp.q[v] = self.mpc.weights.slack_linear;
         }
-        // ---- chair dynamics, linearized about the last plan (or the present, at start)
-        let k2 = 2.0 * self.cfg.force_per_lean_n_per_rad();
+        // ---- chair dynamics, linearized about the last plan (or the present, at start). The
+        // handle force follows the *commanded* lean's response: at steady state the body leans
+        // g times the command (g: the fitted gain) while the chair feels Eq. 15's k φc, so the
+        // achieved-lean state pushes with k/g per radian
+        let k2 = 2.0 * self.cfg.force_per_lean_n_per_rad() / self.mpc.lean_response.gain;
         let d_off = input.handle_offset_m;
         let lw = input.rear_track_m;
         for k in 0..n_st {

@@ -545,11 +545,20 @@ impl PushingController {
             cmd.omega_rad_s - chair.yaw_rate_rad_s,
         ];
         let mut integral_term = [0.0; 2];
+        // for the MPC the integral is the disturbance estimate: it learns only while the
+        // command holds still (the plan's reference already carries the ramp; integrating the
+        // ramp's lag wound it up into a 27 % overshoot)
+        let ramping = [
+            cmd.accel_m_s2.abs() > 1e-9,
+            cmd.yaw_accel_rad_s2.abs() > 1e-9,
+        ];
+        let predictive = self.lean_observer.is_some();
         for j in 0..2 {
             if ki[j] > 0.0 {
                 let lim = self.cfg.velocity_integral_limit[j] / ki[j];
+                let learn = if predictive && ramping[j] { 0.0 } else { 1.0 };
                 self.velocity_integral[j] =
-                    (self.velocity_integral[j] + err[j] * dt).clamp(-lim, lim);
+                    (self.velocity_integral[j] + learn * err[j] * dt).clamp(-lim, lim);
                 integral_term[j] = ki[j] * self.velocity_integral[j];
             }
         }
@@ -585,7 +594,6 @@ impl PushingController {
         let demand = demand_with_accel(&pin);
         // the quasi-static formulations take β from the steering law (Sec. IV-B); the MPC
         // chooses β itself and the steering only bounds it
-        let predictive = self.lean_observer.is_some();
         let mut steer = if predictive {
             SteeringOutput {
                 beta_rad: self.steering.beta_rad(),

@@ -63,6 +63,7 @@ fn mpc_cfg(n: usize) -> MpcConfig {
             slack_linear: 1e4,
             slack_quadratic: 1e4,
         },
+        robot_added_mass_kg: 56.3,
     }
 }
 
@@ -177,7 +178,7 @@ fn lean_discretization_is_the_exact_zero_order_hold() {
 /// The independent model: continuous time, RK4 at 1 ms; the lean ODE per axis; the chair's
 /// Eq. 9 dynamics with the handle forces of the *nonlinear* lean model (per arm
 /// `k sin φ` along the robot's axes, turned by β, through `generalized_wrench`) and the robot's
-/// inertia `m l / r_z` added along the push.
+/// inertia (56.3 kg, as configured) added along the push.
 fn simulate(
     c: &PushingConfig,
     w: &WheelchairModel,
@@ -190,7 +191,7 @@ fn simulate(
     let lw = w.config().geometry.rear_track_m;
     let k =
         c.robot_mass_kg * c.gravity_m_s2 * c.com_distance_m / (2.0 * c.handle_height_above_ball_m);
-    let m_add = c.robot_mass_kg * c.com_distance_m / c.handle_height_above_ball_m;
+    let m_add = 56.3;
     let mut m = attendant_model::wheelchair::mass_matrix(&p);
     m[(0, 0)] += m_add;
     let mi = m.try_inverse().expect("M");

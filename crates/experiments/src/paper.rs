@@ -82,6 +82,16 @@ impl Variant {
         },
     ];
 
+    /// Every formulation: the two of issue 4 and the MPC (Clarabel).
+    pub const ALL: [Variant; 3] = [
+        Variant::BOTH[0],
+        Variant::BOTH[1],
+        Variant {
+            formulation: FormulationKind::Mpc,
+            solver: SolverKind::Clarabel,
+        },
+    ];
+
     /// `baseline` / `constrained` / `mpc`.
     pub fn name(&self) -> &'static str {
         self.formulation.name()
@@ -255,7 +265,7 @@ pub fn run_all(
     let template = Scenario::load(&root.join("config/scenarios/push_step_occupied.toml"))?;
     let mut rows = Vec::new();
     let mut series = Vec::new();
-    for v in Variant::BOTH {
+    for v in Variant::ALL {
         for (chair, paper_lin, paper_ang, omega, mass, paper_conv, paper_err) in [
             ("empty", 1.6, 1.7, 0.15, 11.8, 13.4, 1.1),
             ("occupied", 1.1, 1.8, 0.18, 79.4, 10.2, 3.2),

@@ -70,3 +70,47 @@ fn lean_response_fit() {
     );
     assert!(err < 0.6 * sig, "hold-out error {err} of {sig}");
 }
+
+/// The MPC in closed loop on the occupied chair's step (config/scenarios/push_step_occupied_mpc):
+/// it beats the paper's 1.1 s without overshoot, every solve succeeds and the commanded lean
+/// stays inside its bounds.
+#[test]
+fn mpc_tracks_the_occupied_step_without_overshoot() {
+    let sc = scenario("push_step_occupied_mpc");
+    let tuning = sc.pushing.as_ref().expect("pushing").tuning;
+    let mut r = attendant_experiments::Runner::new(&sc).expect("runner");
+    let (mut speed, mut failures, mut ticks, mut peak) = (Vec::new(), 0, 0, [0.0_f64; 2]);
+    let mut next = 0.0;
+    while r.step() {
+        let t = r.sim().state().time_s;
+        if t + 1e-9 >= next {
+            next += 0.01;
+            ticks += 1;
+            let o = r.pushing_output();
+            if !o.solve_status.usable() {
+                failures += 1;
+            }
+            for j in 0..2 {
+                peak[j] = peak[j].max(o.balance.com_lean_rad[j].abs());
+            }
+            speed.push((t, r.last().0.chair.value.forward_m_s));
+        }
+    }
+    let lin: Vec<_> = speed.iter().copied().filter(|(t, _)| *t < 8.0).collect();
+    let m = attendant_experiments::paper::step_metrics(&lin, 1.0, 0.0, 0.2);
+    println!(
+        "MPC occupied step: t90 {:?} s, overshoot {:.1} %, final {:.3} m/s; {failures} failed solves of {ticks}; peak lean command {:.2}° / {:.2}°",
+        m.t90_s,
+        m.overshoot_pct,
+        m.final_value,
+        peak[0].to_degrees(),
+        peak[1].to_degrees()
+    );
+    assert!(!r.summary().fallen);
+    assert_eq!(failures, 0);
+    assert!(m.t90_s.is_some_and(|t| t <= 1.1), "{m:?}");
+    assert!(m.overshoot_pct < 10.0, "{m:?}");
+    assert!((m.final_value - 0.2).abs() < 0.01, "{m:?}");
+    assert!(peak[0] <= tuning.lean_limit_rad + 1e-9);
+    assert!(peak[1] <= tuning.lateral_lean_limit_rad + 1e-9);
+}

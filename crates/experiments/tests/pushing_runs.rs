@@ -96,7 +96,7 @@ fn the_robot_never_falls_in_the_papers_experiments() {
     let (rows, series) =
         attendant_experiments::paper::run_all(&root, ParameterSource::Truth, None, |_| {})
             .expect("experiments");
-    assert_eq!(series.len(), 8);
+    assert_eq!(series.len(), 4 * Variant::ALL.len());
     for r in rows.iter().filter(|r| r.figure == "fell") {
         assert_eq!(
             r.ours,

@@ -177,8 +177,9 @@ fn lean_discretization_is_the_exact_zero_order_hold() {
 
 /// The independent model: continuous time, RK4 at 1 ms; the lean ODE per axis; the chair's
 /// Eq. 9 dynamics with the handle forces of the *nonlinear* lean model (per arm
-/// `k sin φ` along the robot's axes, turned by β, through `generalized_wrench`) and the robot's
-/// inertia (56.3 kg, as configured) added along the push.
+/// `(k/g) sin φ` along the robot's axes — φ the achieved lean, g its gain over the command —,
+/// turned by β, through `generalized_wrench`) and the robot's inertia (56.3 kg, as configured)
+/// added along the push.
 fn simulate(
     c: &PushingConfig,
     w: &WheelchairModel,
@@ -189,8 +190,10 @@ fn simulate(
 ) -> Vec<[f64; 6]> {
     let p = w.parameters();
     let lw = w.config().geometry.rear_track_m;
-    let k =
-        c.robot_mass_kg * c.gravity_m_s2 * c.com_distance_m / (2.0 * c.handle_height_above_ball_m);
+    // Eq. 15 per arm for the commanded lean; the achieved lean is g times it at steady state
+    let k = c.robot_mass_kg * c.gravity_m_s2 * c.com_distance_m
+        / (2.0 * c.handle_height_above_ball_m)
+        / resp.gain;
     let m_add = 56.3;
     let mut m = attendant_model::wheelchair::mass_matrix(&p);
     m[(0, 0)] += m_add;
@@ -349,7 +352,12 @@ fn solve_clarabel(mpc: &Mpc) -> Vec<f64> {
 fn a_step_plan_respects_every_bound_and_reaches_the_goal() {
     let w = chair();
     let c = cfg();
-    let mut mpc = Mpc::new(c, mpc_cfg(20), steer(), 0.01).expect("mpc");
+    // as shipped: no robot inertia in the prediction
+    let m = MpcConfig {
+        robot_added_mass_kg: 0.0,
+        ..mpc_cfg(20)
+    };
+    let mut mpc = Mpc::new(c, m, steer(), 0.01).expect("mpc");
     let inp = input(&w, 0.0, 0.0, [0.3, 0.0]);
     mpc.update(&inp).expect("update");
     let z = solve_clarabel(&mpc);

@@ -25,15 +25,28 @@ pub struct Case {
     pub description: String,
 }
 
-/// Tolerances of the checks (the limits themselves come from the pushing config).
+/// Tolerances of the checks (the limits themselves come from the pushing config). The
+/// commanded quantities are the controller's own output and must hold to round-off; the achieved
+/// ones are the plant's answer through the balancer and the arms, so each gets the margin a
+/// tracking loop needs (reasons in `docs/constraint-suite.md`).
 #[derive(Debug, Clone, Copy)]
 pub struct Tolerances {
     /// On the commanded lean bounds, rad.
     pub lean_rad: f64,
     /// On the commanded lean change per tick, rad.
     pub lean_step_rad: f64,
-    /// On |β|, rad.
+    /// On the commanded |β|, rad.
     pub beta_rad: f64,
+    /// On the achieved (true) CoM lean, either axis, over the forward lean bound, rad.
+    pub achieved_lean_rad: f64,
+    /// The achieved CoM lean rate may reach this multiple of the commanded lean-rate bound.
+    pub achieved_lean_rate_factor: f64,
+    /// On the achieved β (the chair's heading from the hand positions), rad.
+    pub achieved_beta_rad: f64,
+    /// On the end-effector displacement from its target (workspace margin), per axis, m.
+    pub workspace_m: f64,
+    /// On the per-arm horizontal grasp force, per axis, N.
+    pub arm_force_n: f64,
 }
 
 impl Default for Tolerances {
@@ -42,6 +55,11 @@ impl Default for Tolerances {
             lean_rad: 1e-6,
             lean_step_rad: 1e-6,
             beta_rad: 1e-9,
+            achieved_lean_rad: 2f64.to_radians(),
+            achieved_lean_rate_factor: 2.0,
+            achieved_beta_rad: 5f64.to_radians(),
+            workspace_m: 0.03,
+            arm_force_n: 20.0,
         }
     }
 }
@@ -51,14 +69,27 @@ impl Default for Tolerances {
 pub struct CaseResult {
     /// Seed.
     pub seed: u64,
-    /// Violations, each as "what (by how much) at t".
+    /// Violations of the commanded limits (the controller's own output), each as
+    /// "what (by how much) at t".
     pub violations: Vec<String>,
+    /// Violations of the achieved limits (the plant's answer), same form, at most 20.
+    pub achieved_violations: Vec<String>,
     /// Largest |commanded forward lean| / its limit.
     pub worst_lean_ratio: f64,
     /// Largest |β| / its limit.
     pub worst_beta_ratio: f64,
     /// Largest measured body lean, rad.
     pub max_body_lean_rad: f64,
+    /// Largest achieved CoM lean (either axis) / the forward lean bound.
+    pub worst_achieved_lean_ratio: f64,
+    /// Largest achieved CoM lean rate / the lean-rate bound.
+    pub worst_achieved_lean_rate_ratio: f64,
+    /// Largest achieved |β| / its limit.
+    pub worst_achieved_beta_ratio: f64,
+    /// Largest end-effector displacement (per axis) / the workspace margin.
+    pub worst_workspace_ratio: f64,
+    /// Largest per-arm horizontal grasp force (per axis) / the arm force limit.
+    pub worst_arm_force_ratio: f64,
     /// Whether the robot fell.
     pub fallen: bool,
     /// Non-finite actuator commands.
@@ -66,9 +97,14 @@ pub struct CaseResult {
 }
 
 impl CaseResult {
-    /// No violation, no fall, no non-finite command.
+    /// No violation of a commanded limit, no fall, no non-finite command.
     pub fn passed(&self) -> bool {
         self.violations.is_empty() && !self.fallen && self.non_finite_commands == 0
+    }
+
+    /// Also no violation of an achieved limit.
+    pub fn achieved_passed(&self) -> bool {
+        self.passed() && self.achieved_violations.is_empty()
     }
 }
 
@@ -246,8 +282,24 @@ pub fn run(case: &Case, tol: Tolerances) -> Result<CaseResult, ScenarioError> {
     };
     let mut last_lean: Option<[f64; 2]> = None;
     let mut last_t = f64::NEG_INFINITY;
+    let mut last_achieved: Option<(f64, [f64; 2])> = None;
+    let mut next_tick = 0.0;
+    let yaw_index = runner.sim().plant().index().yaw;
     while runner.step() {
         let time = runner.sim().state().time_s;
+        // the achieved quantities, once per pushing tick
+        if time + 1e-9 >= next_tick {
+            next_tick += tick_s;
+            check_achieved(
+                &runner,
+                &t,
+                beta_lim,
+                &tol,
+                yaw_index,
+                &mut last_achieved,
+                &mut out,
+            );
+        }
         let o = runner.pushing_output();
         let lean = o.balance.com_lean_rad;
         let beta = o.steering.beta_rad;
@@ -293,7 +345,93 @@ pub fn run(case: &Case, tol: Tolerances) -> Result<CaseResult, ScenarioError> {
     }
     let s = runner.summary();
     out.max_body_lean_rad = s.max_lean_rad;
+    if s.fallen {
+        // after a fall the balancer is off and the achieved quantities say nothing more than
+        // the fall itself: report the fall, not a cascade of violations
+        out.achieved_violations.clear();
+    }
     out.fallen = s.fallen;
     out.non_finite_commands = s.non_finite_commands;
     Ok(out)
+}
+
+/// Checks the plant's answer at one pushing tick: the true CoM lean and its rate, the β the hands
+/// hold, the end-effector displacement and the grasp force of each arm.
+fn check_achieved(
+    runner: &crate::runner::Runner,
+    t: &attendant_control::pushing::PushingTuning,
+    beta_lim: f64,
+    tol: &Tolerances,
+    yaw_index: usize,
+    last: &mut Option<(f64, [f64; 2])>,
+    out: &mut CaseResult,
+) {
+    let st = *runner.sim().state();
+    let time = st.time_s;
+    let lean = runner.sim().plant().com_lean_rad(&st);
+    let l = lean[0].abs().max(lean[1].abs());
+    out.worst_achieved_lean_ratio = out.worst_achieved_lean_ratio.max(l / t.lean_limit_rad);
+    let v = &mut out.achieved_violations;
+    if l > t.lean_limit_rad + tol.achieved_lean_rad {
+        push_capped(v, format!("achieved lean {l:.4} rad at {time:.3} s"));
+    }
+    if let Some((t0, prev)) = *last {
+        let dt = time - t0;
+        if dt > 0.0 {
+            let rate = ((lean[0] - prev[0]).abs().max((lean[1] - prev[1]).abs())) / dt;
+            out.worst_achieved_lean_rate_ratio = out
+                .worst_achieved_lean_rate_ratio
+                .max(rate / t.lean_rate_limit_rad_s);
+            if rate > tol.achieved_lean_rate_factor * t.lean_rate_limit_rad_s {
+                push_capped(
+                    &mut out.achieved_violations,
+                    format!("achieved lean rate {rate:.3} rad/s at {time:.3} s"),
+                );
+            }
+        }
+    }
+    *last = Some((time, lean));
+    let o = runner.pushing_output();
+    if let Some(rel) = o.chair_relative {
+        let beta = rel.heading_t_rad.abs();
+        out.worst_achieved_beta_ratio = out.worst_achieved_beta_ratio.max(beta / beta_lim);
+        if beta > beta_lim + tol.achieved_beta_rad {
+            push_capped(
+                &mut out.achieved_violations,
+                format!("achieved β {beta:.4} rad at {time:.3} s"),
+            );
+        }
+    }
+    let (_, _, report) = runner.last();
+    let (sy, cy) = st.q[yaw_index].sin_cos();
+    let diag = runner.sim().plant().diagnostics();
+    for side in 0..2 {
+        let e = report.impedance[side].error_h_m;
+        let d = e[0].abs().max(e[1].abs());
+        out.worst_workspace_ratio = out.worst_workspace_ratio.max(d / t.workspace_margin_m);
+        if d > t.workspace_margin_m + tol.workspace_m {
+            push_capped(
+                &mut out.achieved_violations,
+                format!("achieved end-effector displacement {d:.3} m (arm {side}) at {time:.3} s"),
+            );
+        }
+        // grasp force in the heading frame, horizontal axes
+        let f = diag.grasp_force_i_n[side];
+        let fx = cy * f.x + sy * f.y;
+        let fy = -sy * f.x + cy * f.y;
+        let fm = fx.abs().max(fy.abs());
+        out.worst_arm_force_ratio = out.worst_arm_force_ratio.max(fm / t.arm_force_limit_n);
+        if fm > t.arm_force_limit_n + tol.arm_force_n {
+            push_capped(
+                &mut out.achieved_violations,
+                format!("achieved arm force {fm:.1} N (arm {side}) at {time:.3} s"),
+            );
+        }
+    }
+}
+
+fn push_capped(list: &mut Vec<String>, what: String) {
+    if list.len() < 20 {
+        list.push(what);
+    }
 }

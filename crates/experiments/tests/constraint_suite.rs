@@ -1,6 +1,9 @@
-//! The constraint-violation suite's CI sample: seeded random wheelchairs and commands, both
-//! formulations; every run keeps the commanded lean, lean rate and β within their limits, never
-//! falls and never sends a non-finite command. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
+//! The constraint-violation suite's CI sample: seeded random wheelchairs and commands, every
+//! formulation (baseline, constrained, MPC); every run keeps the commanded lean, lean rate and β
+//! within their limits, never falls and never sends a non-finite command. The achieved
+//! quantities (true CoM lean and rate, β at the hands, end-effector displacement, grasp force)
+//! are checked and reported; their known violations are in
+//! `regression_achieved_arm_force_and_workspace_exceed_their_limits`. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
 //! formulation instead of the CI sample (printing the pass count and the worst case's seed);
 //! `ATTENDANT_SUITE_PERTURB=1` adds sensor noise ×1–3, body and chair pushes up to 100 N and a
 //! sensor drop-out to every case.
@@ -23,9 +26,12 @@ fn random_pushing_runs_stay_within_their_limits() {
     // (with them the suite finds falls, listed in `regression_perturbed_falls_found_by_the_suite`)
     let perturb = std::env::var("ATTENDANT_SUITE_PERTURB").is_ok_and(|v| v == "1");
     let mut failures = Vec::new();
-    for v in Variant::BOTH {
+    for v in Variant::ALL {
         let mut passed = 0;
         let mut worst = (0.0_f64, 0_u64);
+        let mut ratios = [0.0_f64; 5];
+        let mut achieved_passed = 0;
+        let mut achieved_failed = Vec::new();
         for seed in 1..=runs {
             let case = draw(&template, v, seed, perturb).expect("case");
             let r = run(&case, Tolerances::default()).expect("run");
@@ -39,15 +45,40 @@ fn random_pushing_runs_stay_within_their_limits() {
                     r.fallen
                 ));
             }
+            if r.achieved_passed() {
+                achieved_passed += 1;
+            } else if r.passed() {
+                achieved_failed.push((seed, r.achieved_violations.first().cloned()));
+            }
             if r.max_body_lean_rad > worst.0 {
                 worst = (r.max_body_lean_rad, seed);
             }
+            if !r.fallen {
+                for (a, b) in ratios.iter_mut().zip([
+                    r.worst_achieved_lean_ratio,
+                    r.worst_achieved_lean_rate_ratio,
+                    r.worst_achieved_beta_ratio,
+                    r.worst_workspace_ratio,
+                    r.worst_arm_force_ratio,
+                ]) {
+                    *a = a.max(b);
+                }
+            }
         }
         println!(
-            "{}: {passed}/{runs} passed; largest body lean {:.2}° (seed {})",
+            "{}: {passed}/{runs} passed; largest body lean {:.2}° (seed {}); achieved / limit, worst over the runs that did not fall: lean {:.2}, lean rate {:.2}, β {:.2}, end-effector displacement {:.2}, arm force {:.2}",
             v.name(),
             worst.0.to_degrees(),
-            worst.1
+            worst.1,
+            ratios[0],
+            ratios[1],
+            ratios[2],
+            ratios[3],
+            ratios[4]
+        );
+        println!(
+            "{}: achieved limits held in {achieved_passed}/{runs}; first violation per seed: {achieved_failed:?}",
+            v.name()
         );
     }
     assert!(failures.is_empty(), "{failures:#?}");
@@ -96,6 +127,39 @@ fn regression_perturbed_falls_found_by_the_suite() {
         ],
         true,
     );
+}
+
+/// The achieved limits the CI sample's seeds break (2026-12-13, seeds 1–8): the formulations
+/// bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector displacement it
+/// implies, but the grasp force the arms exert while the chair accelerates peaks at 3.4–6× the
+/// limit, and the hands drift up to 2.7× the workspace margin from their targets (seed 2, a
+/// turn). Known failing, hence ignored.
+#[test]
+#[ignore = "known violations of achieved limits found by the suite, not fixed yet"]
+fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
+    let template = template();
+    let mut failed = Vec::new();
+    for (v, seeds) in [
+        (Variant::ALL[0], &[1_u64, 2, 3, 4, 6][..]),
+        (Variant::ALL[1], &[1_u64, 2, 3, 4, 6][..]),
+        (Variant::ALL[2], &[1_u64, 2, 3, 4][..]),
+    ] {
+        for &seed in seeds {
+            let case = draw(&template, v, seed, false).expect("case");
+            let r = run(&case, Tolerances::default()).expect("run");
+            println!(
+                "{} seed {seed}: arm force {:.2}× limit, end-effector displacement {:.2}× margin; {}",
+                v.name(),
+                r.worst_arm_force_ratio,
+                r.worst_workspace_ratio,
+                case.description
+            );
+            if !r.achieved_passed() {
+                failed.push((v.name(), seed));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{failed:?}");
 }
 
 /// Reruns known-falling seeds, printing what each drew; fails while any still falls.

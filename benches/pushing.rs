@@ -17,11 +17,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 
 fn make(f: FormulationKind, s: SolverKind) -> (PushingController, WheelchairModel) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let name = if f == FormulationKind::Baseline {
-        "baseline"
-    } else {
-        "constrained"
-    };
+    let name = f.name();
     let text = std::fs::read_to_string(root.join(format!("config/controller/pushing_{name}.toml")))
         .expect("cfg");
     let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
@@ -93,6 +89,7 @@ fn pushing(c: &mut Criterion) {
             SolverKind::Clarabel,
             "constrained_clarabel",
         ),
+        (FormulationKind::Mpc, SolverKind::Clarabel, "mpc_clarabel"),
     ];
     // `cargo bench --bench pushing --features osqp`
     #[cfg(feature = "osqp")]
@@ -103,6 +100,7 @@ fn pushing(c: &mut Criterion) {
             SolverKind::Osqp,
             "constrained_osqp",
         ),
+        (FormulationKind::Mpc, SolverKind::Osqp, "mpc_osqp"),
     ]);
     for (f, s, label) in cases {
         let (mut ctl, chair) = make(f, s);
@@ -114,8 +112,13 @@ fn pushing(c: &mut Criterion) {
             })
         });
         // percentiles
-        let mut times = Vec::with_capacity(20_000);
-        for _ in 0..20_000 {
+        let reps = if f == FormulationKind::Mpc {
+            2_000
+        } else {
+            20_000
+        };
+        let mut times = Vec::with_capacity(reps);
+        for _ in 0..reps {
             k += 1;
             let i = input(k, &chair);
             let t0 = std::time::Instant::now();

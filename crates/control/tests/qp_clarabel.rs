@@ -50,6 +50,37 @@ fn clarabel_updated_in_place_matches_a_fresh_solver() {
     }
 }
 
+/// Regression: clarabel 0.11.1's time limit accumulated over in-place solves (its timers run on
+/// across calls), so after ~17 000 solves every solve returned `MaxTime`; on the robot the
+/// controller would have fallen back after about 12 minutes. 30 000 solves with a 1 ms limit
+/// (a solve takes a few µs) must not reach it, but for a scattered few on a loaded machine:
+/// measured 4–8 scattered with the fix under load, 13 524 (from solve ~700 on) without.
+#[test]
+fn clarabel_time_limit_does_not_accumulate_over_in_place_solves() {
+    let mut qp = attendant_problems::test_problems::all()
+        .into_iter()
+        .find(|p| p.name == "box_active")
+        .expect("p")
+        .qp;
+    let mut s = ClarabelQp::new(ClarabelConfig {
+        time_limit_s: 1e-3,
+        ..ClarabelConfig::default()
+    })
+    .expect("solver");
+    let mut limited = 0;
+    for k in 0..30_000 {
+        qp.q[0] = -2.0 - 1e-4 * (k % 100) as f64;
+        if s.solve(&qp).status == SolveStatus::LimitReached {
+            limited += 1;
+            if limited <= 5 {
+                println!("solve {k} reached the limit");
+            }
+        }
+    }
+    println!("{limited} of 30 000 solves reached the 1 ms limit");
+    assert!(limited < 300, "{limited} solves hit the time limit");
+}
+
 #[test]
 fn infeasible_problem_is_a_status_not_an_error() {
     let mut qp = attendant_problems::test_problems::all()

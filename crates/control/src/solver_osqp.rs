@@ -116,6 +116,10 @@ impl OsqpQp {
             .eps_rel(self.cfg.tolerance)
             .polish(self.cfg.polish)
             .warm_start(true)
+            // a fixed rho-update interval: OSQP's automatic one is a fraction of the measured
+            // setup time, which made two runs of the same inputs differ (found by the
+            // benchmark harness's twin check; regression test in qp_osqp.rs)
+            .adaptive_rho_interval(Some(25))
     }
 
     /// Builds the solver (allocates; done once per sparsity pattern).

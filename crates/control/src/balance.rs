@@ -237,6 +237,13 @@ impl Balancer {
         if imu_ok {
             self.last_imu = input.imu;
         } else {
+            // across an IMU gap the angles are carried forward at the last measured rates
+            // (dead reckoning) instead of frozen: a frozen lean under a 0.2 s drop-out with
+            // noise ×2.3 toppled the robot (suite seeds 360, 391; docs/constraint-suite.md)
+            let m = &mut self.last_imu;
+            m.lean_x_rad += m.lean_x_rate_rad_s * dt;
+            m.lean_y_rad += m.lean_y_rate_rad_s * dt;
+            m.yaw_rad += m.yaw_rate_rad_s * dt;
             status = BalanceStatus::HeldLastGoodInput;
         }
         if ball_ok {

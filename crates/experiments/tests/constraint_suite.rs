@@ -6,7 +6,7 @@
 //! `regression_achieved_arm_force_and_workspace_exceed_their_limits`. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
 //! formulation instead of the CI sample (printing the pass count and the worst case's seed);
 //! `ATTENDANT_SUITE_PERTURB=1` adds sensor noise ×1–3, body and chair pushes up to 100 N and a
-//! sensor drop-out to every case.
+//! sensor drop-out to every case; `ATTENDANT_SUITE_ONLY=baseline,mpc` limits the formulations.
 #![allow(missing_docs)]
 
 use std::path::Path;
@@ -26,7 +26,15 @@ fn random_pushing_runs_stay_within_their_limits() {
     // (with them the suite finds falls, listed in `regression_perturbed_falls_found_by_the_suite`)
     let perturb = std::env::var("ATTENDANT_SUITE_PERTURB").is_ok_and(|v| v == "1");
     let mut failures = Vec::new();
+    // ATTENDANT_SUITE_ONLY=baseline,mpc runs those formulations only
+    let only = std::env::var("ATTENDANT_SUITE_ONLY").ok();
     for v in Variant::ALL {
+        if only
+            .as_deref()
+            .is_some_and(|o| !o.split(',').any(|n| n.trim() == v.name()))
+        {
+            continue;
+        }
         let mut passed = 0;
         let mut worst = (0.0_f64, 0_u64);
         let mut ratios = [0.0_f64; 5];

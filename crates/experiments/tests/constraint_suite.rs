@@ -92,8 +92,8 @@ fn random_pushing_runs_stay_within_their_limits() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Falls the 1000-seed suite found (2026-12-13: baseline 15 of 1000, constrained 1 of 1000;
-/// no commanded lean, lean-rate or β limit was exceeded in any run). Known failing, hence
+/// Falls the 1000-seed suite found (2026-12-13: baseline 15 of 1000, constrained 1 of 1000, MPC
+/// 2 of 1000; no commanded lean, lean-rate or β limit was exceeded in any run). Known failing, hence
 /// ignored: `cargo test --release -p attendant-experiments --test constraint_suite -- --ignored
 /// --nocapture` prints what each seed drew.
 #[test]
@@ -108,13 +108,15 @@ fn regression_falls_found_by_the_suite() {
                 ][..],
             ),
             (Variant::BOTH[1], &[614_u64][..]),
+            (Variant::ALL[2], &[614_u64, 695][..]),
         ],
         false,
     );
 }
 
 /// Falls the 1000-seed suite found with perturbations (`ATTENDANT_SUITE_PERTURB=1`,
-/// 2026-12-13: baseline 26 of 1000, constrained 8 of 1000; no commanded limit exceeded).
+/// 2026-12-13: baseline 26 of 1000, constrained 8 of 1000, MPC 2 of 1000; no commanded limit
+/// exceeded).
 /// Known failing, hence ignored; `-- --ignored --nocapture` prints what each seed drew.
 #[test]
 #[ignore = "known falls found by the suite, not fixed yet"]
@@ -132,6 +134,7 @@ fn regression_perturbed_falls_found_by_the_suite() {
                 Variant::BOTH[1],
                 &[2_u64, 60, 315, 396, 436, 604, 614, 954][..],
             ),
+            (Variant::ALL[2], &[614_u64, 952][..]),
         ],
         true,
     );

@@ -2,6 +2,7 @@
 //! robot interface, with metrics and logs.
 
 pub mod command;
+pub mod compare;
 pub mod lean_fit;
 pub mod log;
 pub mod paper;

@@ -1,0 +1,1191 @@
+//! The benchmark harness of issue 5: every formulation × solver on the same pushing scenarios,
+//! one table of what each costs (solve time, failures) and what each buys (tracking, ride,
+//! lean, constraints).
+//!
+//! The closed loop is the [`Runner`]'s, unchanged. Beside it the harness runs a second pushing
+//! controller built from the same configuration and fed, at every pushing tick, the input the
+//! runner's controller got (reconstructed from the runner's state); the wall time of *that*
+//! controller's `step` is the solve time. Each tick the two outputs must be equal (they are
+//! the same deterministic computation on the same input), otherwise the run stops with
+//! [`CompareError::Diverged`] — so the timed computation is the one that drove the plant. The
+//! controller itself never reads a clock.
+//!
+//! Every figure but the solve times is deterministic (seeded sensor noise, no wall-clock limit
+//! on Clarabel in simulation); the solve times depend on the machine and its load.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+use std::time::Instant;
+
+use attendant_control::balance::BalanceStatus;
+use attendant_control::pushing::{
+    FormulationKind, PushingController, PushingControllerConfig, PushingControllerInput,
+    PushingControllerOutput, PushingStatus, RobotPushParams, SolverKind,
+};
+use attendant_control::solver::SolveStatus;
+use attendant_model::wheelchair::{InertialParameters, WheelchairGeometry};
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::command::CommandProfile;
+use crate::paper::step_metrics;
+use crate::plots::PlotError;
+use crate::runner::Runner;
+use crate::scenario::{Scenario, ScenarioError};
+
+/// A constraint row counts as violated when `A z − b` exceeds this (the pushing controller's own
+/// threshold for [`PushingStatus::ConstraintViolated`]); in the row's unit (rad, m/s², N, m).
+pub const VIOLATION_TOLERANCE: f64 = 1e-6;
+
+/// `--quick` runs only the first this many seconds of each scenario, s.
+pub const QUICK_DURATION_S: f64 = 8.0;
+
+/// Default cut-off of the zero-phase low-pass (2nd-order Butterworth run forward and backward)
+/// applied to the simulated truth before each numerical differentiation (chair velocity →
+/// acceleration → jerk, CoM lean → lean rate), Hz: above the ≈ 1.1 Hz robot–chair mode, below
+/// the grasp-spring and 1 kHz content. Peaks of acceleration and jerk depend strongly on it
+/// (docs/benchmark.md); compare formulations at one cut-off.
+pub const MOTION_FILTER_CUTOFF_HZ: f64 = 5.0;
+
+/// Sampling period of the step responses (as `attendant experiments`), s.
+pub const STEP_SAMPLE_PERIOD_S: f64 = 0.01;
+
+/// Why the comparison could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum CompareError {
+    /// A scenario did not load or a run could not be set up.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A controller rejected its configuration.
+    #[error(transparent)]
+    Control(#[from] attendant_control::ControlError),
+    /// The scenario directory could not be listed.
+    #[error("{dir}: cannot list scenarios: {source}")]
+    ListDir {
+        /// The directory.
+        dir: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// No scenario in the directory has a pushing controller.
+    #[error("{dir}: no scenario with a pushing controller")]
+    NoScenarios {
+        /// The directory.
+        dir: PathBuf,
+    },
+    /// A scenario given to the harness has no pushing controller (or no wheelchair).
+    #[error("scenario {scenario}: no pushing controller to compare")]
+    NotPushing {
+        /// The scenario's name.
+        scenario: String,
+    },
+    /// The harness's controller and the runner's gave different outputs on the same input.
+    #[error(
+        "scenario {scenario}, {combination}: the harness's controller diverged from the runner's at t = {time_s} s"
+    )]
+    Diverged {
+        /// The scenario's name.
+        scenario: String,
+        /// `formulation / solver`.
+        combination: String,
+        /// Simulated time of the tick, s.
+        time_s: f64,
+    },
+    /// An option is out of range.
+    #[error("option `{option}`: {reason}")]
+    InvalidOption {
+        /// The option.
+        option: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// A recording asked for more pushing ticks than the scenario has after its start time.
+    #[error("scenario {scenario}: {found} pushing ticks from t = {from_s} s, {wanted} wanted")]
+    TooFewTicks {
+        /// The scenario's name.
+        scenario: String,
+        /// Start of the recording, s.
+        from_s: f64,
+        /// Ticks asked for.
+        wanted: usize,
+        /// Ticks there were.
+        found: usize,
+    },
+}
+
+/// One formulation solved by one solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Combination {
+    /// Formulation.
+    pub formulation: FormulationKind,
+    /// Solver.
+    pub solver: SolverKind,
+}
+
+impl Combination {
+    /// `formulation / solver`.
+    pub fn label(&self) -> String {
+        format!("{} / {}", self.formulation.name(), self.solver.name())
+    }
+}
+
+/// Every formulation of [`FormulationKind::ALL`] with every solver of
+/// [`SolverKind::AVAILABLE`] that solves it exactly (no closed form on a constrained problem),
+/// formulation-major.
+pub fn combinations() -> Vec<Combination> {
+    FormulationKind::ALL
+        .iter()
+        .flat_map(|&formulation| {
+            SolverKind::AVAILABLE
+                .iter()
+                .filter(move |&&solver| formulation.solved_exactly_by(solver))
+                .map(move |&solver| Combination {
+                    formulation,
+                    solver,
+                })
+        })
+        .collect()
+}
+
+/// The comparison's scenarios: every `*.toml` directly in `dir` that has a pushing controller,
+/// in file-name order. A file that fails to load is an error (it is not skipped silently).
+pub fn load_scenarios(dir: &Path) -> Result<Vec<Scenario>, CompareError> {
+    let list_err = |source| CompareError::ListDir {
+        dir: dir.to_path_buf(),
+        source,
+    };
+    let mut paths = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(list_err)? {
+        let path = entry.map_err(list_err)?.path();
+        if path.is_file() && path.extension().is_some_and(|e| e == "toml") {
+            paths.push(path);
+        }
+    }
+    paths.sort();
+    let mut out = Vec::new();
+    for p in paths {
+        let sc = Scenario::load(&p)?;
+        if sc.pushing.is_some() && sc.wheelchair.is_some() {
+            out.push(sc);
+        }
+    }
+    if out.is_empty() {
+        return Err(CompareError::NoScenarios {
+            dir: dir.to_path_buf(),
+        });
+    }
+    Ok(out)
+}
+
+/// The scenario with its pushing controller's formulation and solver replaced (every other
+/// setting of its pushing config is kept).
+pub fn with_combination(sc: &Scenario, c: Combination) -> Result<Scenario, CompareError> {
+    let mut sc = sc.clone();
+    let Some(p) = sc.pushing.as_mut() else {
+        return Err(CompareError::NotPushing {
+            scenario: sc.file.name.clone(),
+        });
+    };
+    p.formulation = c.formulation;
+    p.solver = c.solver;
+    Ok(sc)
+}
+
+/// How the comparison runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CompareOptions {
+    /// Cut every scenario to its first [`QUICK_DURATION_S`] seconds.
+    pub quick: bool,
+    /// Cut-off of the low-pass before each differentiation, Hz (default
+    /// [`MOTION_FILTER_CUTOFF_HZ`]).
+    pub motion_filter_cutoff_hz: f64,
+}
+
+impl Default for CompareOptions {
+    fn default() -> Self {
+        Self {
+            quick: false,
+            motion_filter_cutoff_hz: MOTION_FILTER_CUTOFF_HZ,
+        }
+    }
+}
+
+impl CompareOptions {
+    /// Checks the options against a scenario's sampling rate.
+    fn validate(&self, sc: &Scenario) -> Result<(), CompareError> {
+        let nyquist_hz = 0.5 / sc.sim.dt_s;
+        let f = self.motion_filter_cutoff_hz;
+        if !(f.is_finite() && f > 0.0 && f < nyquist_hz) {
+            return Err(CompareError::InvalidOption {
+                option: "motion_filter_cutoff_hz",
+                reason: format!(
+                    "must be in (0, {nyquist_hz}) Hz (below the Nyquist frequency of {}), got {f}",
+                    sc.file.name
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The scenario cut to its first [`QUICK_DURATION_S`] seconds.
+pub fn quick(sc: &Scenario) -> Scenario {
+    let mut sc = sc.clone();
+    sc.file.duration_s = sc.file.duration_s.min(QUICK_DURATION_S);
+    sc
+}
+
+/// Everything a pushing controller is built from, as the [`Runner`] builds its own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerSetup {
+    /// The pushing configuration (formulation and solver included).
+    pub config: PushingControllerConfig,
+    /// The robot's numbers (mass above the ball in the grasping posture, CoM distance, …).
+    pub robot: RobotPushParams,
+    /// The wheelchair's geometry.
+    pub geometry: WheelchairGeometry,
+    /// The wheelchair parameters at the start of the run.
+    pub initial_params: InertialParameters,
+}
+
+impl ControllerSetup {
+    /// The setup of the scenario's pushing controller, with the runner's grasping posture and
+    /// initial parameters (the same computation as [`Runner::new`]).
+    pub fn of(sc: &Scenario, runner: &Runner) -> Result<Self, CompareError> {
+        let not_pushing = || CompareError::NotPushing {
+            scenario: sc.file.name.clone(),
+        };
+        let config = sc.pushing.ok_or_else(not_pushing)?;
+        let chair = sc.wheelchair.as_ref().ok_or_else(not_pushing)?;
+        let posture = runner.sim().initial_arm_q_rad();
+        let mut q_full = vec![0.0; sc.robot.full.nv()];
+        for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
+            for (j, name) in side.joint_names().iter().enumerate() {
+                if let Some(i) = sc.robot.full.joint_index(name) {
+                    q_full[i] = posture[s][j];
+                }
+            }
+        }
+        let above = sc
+            .robot
+            .above_ball_mass_properties(&q_full)
+            .map_err(ScenarioError::from)?;
+        let k = sc.lowlevel.impedance.stiffness_n_per_m;
+        Ok(Self {
+            config,
+            robot: RobotPushParams {
+                mass_kg: above.mass_kg,
+                com_distance_m: above.com_m.norm(),
+                ball_radius_m: sc.robot.ball.radius_m,
+                gravity_m_s2: sc.robot.config.gravity_m_s2,
+                impedance_stiffness_n_per_m: [k[0], k[1]],
+            },
+            geometry: chair.config().geometry,
+            initial_params: runner.parameters(),
+        })
+    }
+
+    /// The same setup with another formulation and solver.
+    pub fn with_combination(&self, c: Combination) -> Self {
+        let mut s = *self;
+        s.config.formulation = c.formulation;
+        s.config.solver = c.solver;
+        s
+    }
+
+    /// A fresh controller (sets its solver up).
+    pub fn build(&self) -> Result<PushingController, attendant_control::ControlError> {
+        PushingController::new(self.config, self.robot, self.geometry, self.initial_params)
+    }
+
+    /// The pushing tick length, s.
+    pub fn dt_s(&self) -> f64 {
+        1.0 / self.config.rate_hz
+    }
+}
+
+/// One pushing tick seen by the harness.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    /// The input the runner's controller got.
+    pub input: PushingControllerInput,
+    /// The output (the harness's controller's, equal to the runner's).
+    pub output: PushingControllerOutput,
+    /// Wall time of the harness's controller's `step`, s.
+    pub step_time_s: f64,
+}
+
+/// What one simulation step of a [`Probe`] did.
+// returned once per step and consumed at once: boxing the tick would allocate every tick
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ProbeStep {
+    /// The scenario is over; nothing was stepped.
+    Finished,
+    /// One simulation step, with the pushing tick if the controller ran in it.
+    Stepped(Option<Tick>),
+}
+
+/// A scenario run by the [`Runner`], with the timed twin of its pushing controller.
+#[derive(Debug)]
+pub struct Probe {
+    runner: Runner,
+    controller: PushingController,
+    setup: ControllerSetup,
+    next_tick_s: f64,
+    scenario: String,
+}
+
+impl Probe {
+    /// Sets up the run; the scenario must have a pushing controller.
+    pub fn new(sc: &Scenario) -> Result<Self, CompareError> {
+        let runner = Runner::new(sc)?;
+        let setup = ControllerSetup::of(sc, &runner)?;
+        Ok(Self {
+            controller: setup.build()?,
+            runner,
+            setup,
+            next_tick_s: 0.0,
+            scenario: sc.file.name.clone(),
+        })
+    }
+
+    /// The closed loop.
+    pub fn runner(&self) -> &Runner {
+        &self.runner
+    }
+
+    /// The harness's controller (labels of its constraint rows, its QP).
+    pub fn controller(&self) -> &PushingController {
+        &self.controller
+    }
+
+    /// What the controllers were built from.
+    pub fn setup(&self) -> &ControllerSetup {
+        &self.setup
+    }
+
+    /// One simulation step of the closed loop; on a pushing tick, the twin controller steps on
+    /// the same input, timed, and its output is checked against the runner's.
+    pub fn step(&mut self) -> Result<ProbeStep, CompareError> {
+        // what the runner's controller reads this step, taken before the runner changes it:
+        // the hands from the last low-level report, the frame heading from the setpoint
+        let rep = self.runner.last().2;
+        let hands_t_m = [
+            rep.impedance[0].ee_position_h_m,
+            rep.impedance[1].ee_position_h_m,
+        ];
+        // as runner.rs: a held (stale) or fallen balancer has no fresh lean to give
+        let com_lean_rad = matches!(
+            rep.balance.status,
+            BalanceStatus::Ok | BalanceStatus::LeanCommandClamped
+        )
+        .then_some(rep.balance.com_lean_rad);
+        let frame_yaw_rad = self.runner.setpoint_mut().balance.yaw_rad;
+        if !self.runner.step() {
+            return Ok(ProbeStep::Finished);
+        }
+        let frame = self.runner.last().0;
+        let t = frame.time_s;
+        // the runner's schedule (runner.rs): a tick when t reaches the due time
+        if t + 1e-9 < self.next_tick_s {
+            return Ok(ProbeStep::Stepped(None));
+        }
+        let dt = self.setup.dt_s();
+        self.next_tick_s = t + dt;
+        let input = PushingControllerInput {
+            time_s: t,
+            chair: frame.chair,
+            command: *self.runner.shaped_command(),
+            params: self.runner.parameters(),
+            hands_t_m: Some(hands_t_m),
+            frame_yaw_rad,
+            com_lean_rad,
+        };
+        let start = Instant::now();
+        let output = self.controller.step(std::hint::black_box(&input), dt);
+        let step_time_s = start.elapsed().as_secs_f64();
+        if output != *self.runner.pushing_output() {
+            return Err(CompareError::Diverged {
+                scenario: self.scenario.clone(),
+                combination: Combination {
+                    formulation: self.setup.config.formulation,
+                    solver: self.setup.config.solver,
+                }
+                .label(),
+                time_s: t,
+            });
+        }
+        Ok(ProbeStep::Stepped(Some(Tick {
+            input,
+            output,
+            step_time_s,
+        })))
+    }
+}
+
+/// `count` consecutive pushing-controller inputs of a closed-loop run of `sc`, from the first
+/// tick at or after `from_s` (for benchmarks), with the setup of the run's controller.
+pub fn record_inputs(
+    sc: &Scenario,
+    from_s: f64,
+    count: usize,
+) -> Result<(ControllerSetup, Vec<PushingControllerInput>), CompareError> {
+    let mut probe = Probe::new(sc)?;
+    let mut inputs = Vec::with_capacity(count);
+    while inputs.len() < count {
+        match probe.step()? {
+            ProbeStep::Finished => break,
+            ProbeStep::Stepped(Some(tick)) if tick.input.time_s + 1e-9 >= from_s => {
+                inputs.push(tick.input)
+            }
+            ProbeStep::Stepped(_) => {}
+        }
+    }
+    if inputs.len() < count {
+        return Err(CompareError::TooFewTicks {
+            scenario: sc.file.name.clone(),
+            from_s,
+            wanted: count,
+            found: inputs.len(),
+        });
+    }
+    Ok((*probe.setup(), inputs))
+}
+
+/// A step of the command profile and the response to it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepResponse {
+    /// When the step is commanded, s.
+    pub at_s: f64,
+    /// Commanded value before the step (m/s or rad/s).
+    pub from: f64,
+    /// Commanded value after the step.
+    pub to: f64,
+    /// Time from the step to 90 % of it, s (`None`: not reached before the next segment).
+    pub t90_s: Option<f64>,
+    /// Overshoot beyond the target, % of the step.
+    pub overshoot_pct: f64,
+}
+
+/// One row of the table: one scenario run with one formulation and solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompareRow {
+    /// Scenario name.
+    pub scenario: String,
+    /// Formulation and solver.
+    pub combination: Combination,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// The first forward-speed step of the command (a segment without a ramp that changes v
+    /// and not ω), if the profile has one.
+    pub forward_step: Option<StepResponse>,
+    /// The first yaw-rate step (changes ω and not v), if the profile has one.
+    pub yaw_step: Option<StepResponse>,
+    /// RMS of shaped command − chair forward speed over the run, m/s.
+    pub rms_forward_error_m_s: f64,
+    /// RMS of shaped command − chair yaw rate over the run, rad/s.
+    pub rms_yaw_error_rad_s: f64,
+    /// Peak horizontal acceleration of the chair's rear-axle midpoint, m/s².
+    pub chair_accel_peak_m_s2: f64,
+    /// RMS of it, m/s².
+    pub chair_accel_rms_m_s2: f64,
+    /// Peak horizontal jerk of the chair's rear-axle midpoint, m/s³.
+    pub chair_jerk_peak_m_s3: f64,
+    /// RMS of it, m/s³.
+    pub chair_jerk_rms_m_s3: f64,
+    /// Peak CoM lean commanded by the pushing controller (largest |component| of Φ, as the
+    /// bounds are per axis), rad.
+    pub lean_commanded_peak_rad: f64,
+    /// Peak CoM lean of the simulated robot (largest |component|), rad.
+    pub lean_achieved_peak_rad: f64,
+    /// Peak commanded lean rate, largest |component| of ΔΦ/Δt between pushing ticks, rad/s.
+    pub lean_rate_commanded_peak_rad_s: f64,
+    /// Peak CoM lean rate of the simulated robot (largest |component|, filtered), rad/s.
+    pub lean_rate_achieved_peak_rad_s: f64,
+    /// Pushing ticks.
+    pub ticks: u64,
+    /// Ticks on which the formulation's worst constraint row exceeded [`VIOLATION_TOLERANCE`].
+    pub violation_ticks: u64,
+    /// Ticks on which some constraint row was at or beyond its bound (margin ≤ tolerance).
+    pub bound_active_ticks: u64,
+    /// Smallest margin `b − A z` of any constraint row over the run (negative: violated), in the
+    /// row's unit; `None` for a formulation without constraint rows.
+    pub worst_margin: Option<f64>,
+    /// Label of the row with that margin.
+    pub worst_row: Option<String>,
+    /// Median wall time of the pushing controller's step, s.
+    pub solve_time_p50_s: f64,
+    /// 99th percentile of it, s.
+    pub solve_time_p99_s: f64,
+    /// Largest, s.
+    pub solve_time_max_s: f64,
+    /// Ticks on which the solver failed (status `SolverFallback` or a non-usable solve status).
+    pub solver_failures: u64,
+    /// The solve statuses of those ticks and how often each occurred.
+    pub failure_statuses: Vec<(SolveStatus, u64)>,
+    /// Whether the balancer declared a fall.
+    pub fell: bool,
+}
+
+impl CompareRow {
+    /// Every number in the row is finite.
+    pub fn is_finite(&self) -> bool {
+        let steps = [self.forward_step, self.yaw_step]
+            .into_iter()
+            .flatten()
+            .all(|s| {
+                [s.at_s, s.from, s.to, s.overshoot_pct]
+                    .iter()
+                    .chain(s.t90_s.as_ref())
+                    .all(|v| v.is_finite())
+            });
+        steps
+            && [
+                self.duration_s,
+                self.rms_forward_error_m_s,
+                self.rms_yaw_error_rad_s,
+                self.chair_accel_peak_m_s2,
+                self.chair_accel_rms_m_s2,
+                self.chair_jerk_peak_m_s3,
+                self.chair_jerk_rms_m_s3,
+                self.lean_commanded_peak_rad,
+                self.lean_achieved_peak_rad,
+                self.lean_rate_commanded_peak_rad_s,
+                self.lean_rate_achieved_peak_rad_s,
+                self.solve_time_p50_s,
+                self.solve_time_p99_s,
+                self.solve_time_max_s,
+            ]
+            .iter()
+            .chain(self.worst_margin.as_ref())
+            .all(|v| v.is_finite())
+    }
+}
+
+/// The whole comparison.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompareReport {
+    /// Whether the scenarios were cut to [`QUICK_DURATION_S`].
+    pub quick: bool,
+    /// [`VIOLATION_TOLERANCE`].
+    pub violation_tolerance: f64,
+    /// Cut-off of the low-pass before each differentiation, Hz.
+    pub motion_filter_cutoff_hz: f64,
+    /// One row per scenario × combination, scenario-major.
+    pub rows: Vec<CompareRow>,
+}
+
+/// Where the comparison is, for a progress display.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress<'a> {
+    /// Index of the current run (0-based).
+    pub run: usize,
+    /// Number of runs.
+    pub runs: usize,
+    /// The scenario of the current run.
+    pub scenario: &'a str,
+    /// Its formulation and solver.
+    pub combination: Combination,
+    /// Simulation steps done over all runs.
+    pub steps_done: u64,
+    /// Simulation steps of all runs.
+    pub steps_total: u64,
+}
+
+fn steps_of(sc: &Scenario) -> u64 {
+    (sc.file.duration_s / sc.sim.dt_s).round() as u64
+}
+
+/// Runs every scenario with every combination; `progress` is called every 100 simulation steps.
+pub fn run(
+    scenarios: &[Scenario],
+    combinations: &[Combination],
+    options: CompareOptions,
+    mut progress: impl FnMut(Progress<'_>),
+) -> Result<CompareReport, CompareError> {
+    for sc in scenarios {
+        options.validate(sc)?;
+    }
+    let scenarios: Vec<Scenario> = if options.quick {
+        scenarios.iter().map(quick).collect()
+    } else {
+        scenarios.to_vec()
+    };
+    let runs = scenarios.len() * combinations.len();
+    let steps_total: u64 = scenarios.iter().map(steps_of).sum::<u64>() * combinations.len() as u64;
+    let mut steps_before = 0;
+    let mut rows = Vec::with_capacity(runs);
+    for (i, sc) in scenarios.iter().enumerate() {
+        for (j, &combination) in combinations.iter().enumerate() {
+            let run = i * combinations.len() + j;
+            let row = run_case(sc, combination, options, |done| {
+                progress(Progress {
+                    run,
+                    runs,
+                    scenario: &sc.file.name,
+                    combination,
+                    steps_done: steps_before + done,
+                    steps_total,
+                })
+            })?;
+            steps_before += steps_of(sc);
+            rows.push(row);
+        }
+    }
+    Ok(CompareReport {
+        quick: options.quick,
+        violation_tolerance: VIOLATION_TOLERANCE,
+        motion_filter_cutoff_hz: options.motion_filter_cutoff_hz,
+        rows,
+    })
+}
+
+/// The first step of each channel of a segment profile: (forward, yaw).
+fn command_steps(sc: &Scenario) -> [Option<(f64, f64, f64, f64)>; 2] {
+    let mut found = [None, None];
+    let Some(CommandProfile::Segments { segments, .. }) = &sc.file.command else {
+        return found;
+    };
+    let mut prev = (0.0, 0.0);
+    for (k, s) in segments.iter().enumerate() {
+        let end = segments
+            .get(k + 1)
+            .map_or(sc.file.duration_s, |n| n.from_s.min(sc.file.duration_s));
+        if s.ramp_s == 0.0 && s.from_s < sc.file.duration_s {
+            let dv = s.v_m_s != prev.0;
+            let dw = s.omega_rad_s != prev.1;
+            if dv && !dw && found[0].is_none() {
+                found[0] = Some((s.from_s, end, prev.0, s.v_m_s));
+            }
+            if dw && !dv && found[1].is_none() {
+                found[1] = Some((s.from_s, end, prev.1, s.omega_rad_s));
+            }
+        }
+        prev = (s.v_m_s, s.omega_rad_s);
+    }
+    found
+}
+
+fn response(samples: &[(f64, f64)], step: Option<(f64, f64, f64, f64)>) -> Option<StepResponse> {
+    let (at_s, end_s, from, to) = step?;
+    let window: Vec<(f64, f64)> = samples
+        .iter()
+        .copied()
+        .filter(|(t, _)| *t < end_s)
+        .collect();
+    let m = step_metrics(&window, at_s, from, to);
+    Some(StepResponse {
+        at_s,
+        from,
+        to,
+        t90_s: m.t90_s,
+        overshoot_pct: m.overshoot_pct,
+    })
+}
+
+/// A 2nd-order Butterworth low-pass run forward then backward (zero phase), each pass started
+/// in steady state at its first sample.
+pub fn zero_phase_low_pass(x: &[f64], cutoff_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
+    if x.is_empty() || !(cutoff_hz > 0.0 && cutoff_hz < sample_rate_hz / 2.0) {
+        return x.to_vec();
+    }
+    let k = (std::f64::consts::PI * cutoff_hz / sample_rate_hz).tan();
+    let norm = 1.0 / (1.0 + std::f64::consts::SQRT_2 * k + k * k);
+    let b0 = k * k * norm;
+    let (b1, b2) = (2.0 * b0, b0);
+    let a1 = 2.0 * (k * k - 1.0) * norm;
+    let a2 = (1.0 - std::f64::consts::SQRT_2 * k + k * k) * norm;
+    let pass = |input: &mut dyn Iterator<Item = f64>, first: f64| -> Vec<f64> {
+        let (mut x1, mut x2, mut y1, mut y2) = (first, first, first, first);
+        input
+            .map(|x0| {
+                let y0 = b0 * x0 + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
+                (x2, x1, y2, y1) = (x1, x0, y1, y0);
+                y0
+            })
+            .collect()
+    };
+    let forward = pass(&mut x.iter().copied(), x[0]);
+    let last = forward[forward.len() - 1];
+    let mut backward = pass(&mut forward.iter().rev().copied(), last);
+    backward.reverse();
+    backward
+}
+
+/// Central differences (one-sided at the ends) of samples `dt_s` apart.
+pub fn derivative(x: &[f64], dt_s: f64) -> Vec<f64> {
+    let n = x.len();
+    (0..n)
+        .map(|i| match (i.checked_sub(1), (i + 1 < n).then_some(i + 1)) {
+            (Some(a), Some(b)) => (x[b] - x[a]) / (2.0 * dt_s),
+            (None, Some(b)) => (x[b] - x[i]) / dt_s,
+            (Some(a), None) => (x[i] - x[a]) / dt_s,
+            (None, None) => 0.0,
+        })
+        .collect()
+}
+
+fn peak_and_rms(magnitudes: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut peak, mut sum, mut n) = (0.0_f64, 0.0, 0usize);
+    for m in magnitudes {
+        peak = peak.max(m);
+        sum += m * m;
+        n += 1;
+    }
+    (peak, (sum / n.max(1) as f64).sqrt())
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The filtered derivative of each of two channels.
+fn filtered_rate(channels: [&[f64]; 2], dt_s: f64, cutoff_hz: f64) -> Vec<[f64; 2]> {
+    let fs = 1.0 / dt_s;
+    let d: Vec<Vec<f64>> = channels
+        .iter()
+        .map(|c| derivative(&zero_phase_low_pass(c, cutoff_hz, fs), dt_s))
+        .collect();
+    d[0].iter().zip(&d[1]).map(|(a, b)| [*a, *b]).collect()
+}
+
+/// Runs one scenario (as given: `options.quick` is applied by [`run`]) with one combination;
+/// `progress(steps_done)` every 100 simulation steps.
+pub fn run_case(
+    sc: &Scenario,
+    combination: Combination,
+    options: CompareOptions,
+    mut progress: impl FnMut(u64),
+) -> Result<CompareRow, CompareError> {
+    options.validate(sc)?;
+    let cutoff_hz = options.motion_filter_cutoff_hz;
+    let sc = with_combination(sc, combination)?;
+    let mut probe = Probe::new(&sc)?;
+    let dt = sc.sim.dt_s;
+    let every = (STEP_SAMPLE_PERIOD_S / dt).round().max(1.0) as u64;
+    let (mut speed, mut yaw_rate) = (Vec::new(), Vec::new());
+    let (mut vel_x, mut vel_y) = (Vec::new(), Vec::new());
+    let (mut lean_x, mut lean_y) = (Vec::new(), Vec::new());
+    let (mut err_v2, mut err_w2, mut samples) = (0.0, 0.0, 0u64);
+    let mut lean_achieved_peak_rad = 0.0_f64;
+    let mut times = Vec::new();
+    let (mut lean_cmd_peak, mut lean_rate_cmd_peak) = (0.0_f64, 0.0_f64);
+    let mut prev_lean = [0.0; 2];
+    let (mut violation_ticks, mut bound_active_ticks, mut solver_failures) = (0, 0, 0);
+    let mut failure_statuses: Vec<(SolveStatus, u64)> = Vec::new();
+    let mut worst: Option<(f64, usize)> = None;
+    loop {
+        let tick = match probe.step()? {
+            ProbeStep::Finished => break,
+            ProbeStep::Stepped(tick) => tick,
+        };
+        let r = probe.runner();
+        let st = r.sim().state();
+        let chair = st.chair;
+        let cmd = r.shaped_command();
+        let ev = cmd.v_m_s - chair.speed.forward_m_s;
+        let ew = cmd.omega_rad_s - chair.speed.yaw_rate_rad_s;
+        err_v2 += ev * ev;
+        err_w2 += ew * ew;
+        samples += 1;
+        let (sn, cs) = chair.heading_rad.sin_cos();
+        vel_x.push(chair.speed.forward_m_s * cs);
+        vel_y.push(chair.speed.forward_m_s * sn);
+        let com = r.sim().plant().com_lean_rad(st);
+        lean_x.push(com[0]);
+        lean_y.push(com[1]);
+        lean_achieved_peak_rad = lean_achieved_peak_rad.max(com[0].abs().max(com[1].abs()));
+        if r.steps_done() % every == 0 {
+            speed.push((st.time_s, chair.speed.forward_m_s));
+            yaw_rate.push((st.time_s, chair.speed.yaw_rate_rad_s));
+        }
+        if r.steps_done() % 100 == 0 {
+            progress(r.steps_done());
+        }
+        let Some(tick) = tick else { continue };
+        times.push(tick.step_time_s);
+        let out = &tick.output;
+        let lean = out.balance.com_lean_rad;
+        lean_cmd_peak = lean_cmd_peak.max(lean[0].abs().max(lean[1].abs()));
+        let rate = (lean[0] - prev_lean[0])
+            .abs()
+            .max((lean[1] - prev_lean[1]).abs())
+            / probe.setup().dt_s();
+        lean_rate_cmd_peak = lean_rate_cmd_peak.max(rate);
+        prev_lean = lean;
+        let failed = out.status == PushingStatus::SolverFallback || !out.solve_status.usable();
+        if failed {
+            solver_failures += 1;
+            match failure_statuses
+                .iter_mut()
+                .find(|(s, _)| *s == out.solve_status)
+            {
+                Some((_, n)) => *n += 1,
+                None => failure_statuses.push((out.solve_status, 1)),
+            }
+        } else if out.status != PushingStatus::TrackerStale {
+            // a stale tick repeats the last output: its rows were counted on that tick
+            if let Some((row, amount)) = out.worst_row {
+                let margin = -amount;
+                if amount > VIOLATION_TOLERANCE {
+                    violation_ticks += 1;
+                }
+                if margin <= VIOLATION_TOLERANCE {
+                    bound_active_ticks += 1;
+                }
+                if worst.is_none_or(|(m, _)| margin < m) {
+                    worst = Some((margin, row));
+                }
+            }
+        }
+    }
+    let r = probe.runner();
+    let chair_accel = filtered_rate([&vel_x, &vel_y], dt, cutoff_hz);
+    let ax: Vec<f64> = chair_accel.iter().map(|a| a[0]).collect();
+    let ay: Vec<f64> = chair_accel.iter().map(|a| a[1]).collect();
+    let chair_jerk = filtered_rate([&ax, &ay], dt, cutoff_hz);
+    let (accel_peak, accel_rms) = peak_and_rms(chair_accel.iter().map(|a| a[0].hypot(a[1])));
+    let (jerk_peak, jerk_rms) = peak_and_rms(chair_jerk.iter().map(|a| a[0].hypot(a[1])));
+    let (lean_rate_peak, _) = peak_and_rms(
+        filtered_rate([&lean_x, &lean_y], dt, cutoff_hz)
+            .iter()
+            .map(|a| a[0].abs().max(a[1].abs())),
+    );
+    times.sort_by(f64::total_cmp);
+    let [fwd, yaw] = command_steps(&sc);
+    let n = samples.max(1) as f64;
+    Ok(CompareRow {
+        scenario: sc.file.name.clone(),
+        combination,
+        duration_s: r.sim().state().time_s,
+        forward_step: response(&speed, fwd),
+        yaw_step: response(&yaw_rate, yaw),
+        rms_forward_error_m_s: (err_v2 / n).sqrt(),
+        rms_yaw_error_rad_s: (err_w2 / n).sqrt(),
+        chair_accel_peak_m_s2: accel_peak,
+        chair_accel_rms_m_s2: accel_rms,
+        chair_jerk_peak_m_s3: jerk_peak,
+        chair_jerk_rms_m_s3: jerk_rms,
+        lean_commanded_peak_rad: lean_cmd_peak,
+        lean_achieved_peak_rad,
+        lean_rate_commanded_peak_rad_s: lean_rate_cmd_peak,
+        lean_rate_achieved_peak_rad_s: lean_rate_peak,
+        ticks: times.len() as u64,
+        violation_ticks,
+        bound_active_ticks,
+        worst_margin: worst.map(|w| w.0),
+        worst_row: worst.map(|w| probe.controller().row_label(w.1).to_string()),
+        solve_time_p50_s: percentile(&times, 0.5),
+        solve_time_p99_s: percentile(&times, 0.99),
+        solve_time_max_s: times.last().copied().unwrap_or(0.0),
+        solver_failures,
+        failure_statuses,
+        fell: r.summary().fallen,
+    })
+}
+
+/// Column headers and units of [`format_table`].
+const HEADERS: [&str; 25] = [
+    "scenario",
+    "formulation",
+    "solver",
+    "t90 v s",
+    "ovs v %",
+    "t90 ω s",
+    "ovs ω %",
+    "rms e_v m/s",
+    "rms e_ω rad/s",
+    "a pk m/s²",
+    "a rms m/s²",
+    "j pk m/s³",
+    "j rms m/s³",
+    "Φ cmd pk rad",
+    "Φ pk rad",
+    "Φ̇ cmd pk rad/s",
+    "Φ̇ pk rad/s",
+    "viol ticks",
+    "active ticks",
+    "worst margin",
+    "worst row",
+    "p50 µs",
+    "p99 µs",
+    "max µs",
+    "fail",
+];
+
+/// The table as text: one line per row, then `fell` per run only if some run fell (no
+/// column for a figure that is the same everywhere), then a legend.
+pub fn format_table(report: &CompareReport) -> String {
+    let step = |s: &Option<StepResponse>| match s {
+        None => ("n/a".to_string(), "n/a".to_string()),
+        Some(s) => (
+            s.t90_s.map_or("never".into(), |t| format!("{t:.2}")),
+            format!("{:.1}", s.overshoot_pct),
+        ),
+    };
+    let mut cells: Vec<Vec<String>> = Vec::new();
+    let any_fell = report.rows.iter().any(|r| r.fell);
+    let mut headers: Vec<&str> = HEADERS.to_vec();
+    if any_fell {
+        headers.push("fell");
+    }
+    cells.push(headers.iter().map(|h| h.to_string()).collect());
+    for r in &report.rows {
+        let (t90v, ovsv) = step(&r.forward_step);
+        let (t90w, ovsw) = step(&r.yaw_step);
+        let mut line = vec![
+            r.scenario.clone(),
+            r.combination.formulation.name().to_string(),
+            r.combination.solver.name().to_string(),
+            t90v,
+            ovsv,
+            t90w,
+            ovsw,
+            format!("{:.4}", r.rms_forward_error_m_s),
+            format!("{:.4}", r.rms_yaw_error_rad_s),
+            format!("{:.3}", r.chair_accel_peak_m_s2),
+            format!("{:.3}", r.chair_accel_rms_m_s2),
+            format!("{:.2}", r.chair_jerk_peak_m_s3),
+            format!("{:.3}", r.chair_jerk_rms_m_s3),
+            format!("{:.4}", r.lean_commanded_peak_rad),
+            format!("{:.4}", r.lean_achieved_peak_rad),
+            format!("{:.3}", r.lean_rate_commanded_peak_rad_s),
+            format!("{:.3}", r.lean_rate_achieved_peak_rad_s),
+            r.violation_ticks.to_string(),
+            r.bound_active_ticks.to_string(),
+            r.worst_margin.map_or("—".into(), |m| format!("{m:.1e}")),
+            r.worst_row.clone().unwrap_or_else(|| "—".into()),
+            format!("{:.1}", r.solve_time_p50_s * 1e6),
+            format!("{:.1}", r.solve_time_p99_s * 1e6),
+            format!("{:.1}", r.solve_time_max_s * 1e6),
+            if r.failure_statuses.is_empty() {
+                r.solver_failures.to_string()
+            } else {
+                let kinds: Vec<String> = r
+                    .failure_statuses
+                    .iter()
+                    .map(|(s, n)| format!("{n} {s:?}"))
+                    .collect();
+                format!("{} ({})", r.solver_failures, kinds.join(", "))
+            },
+        ];
+        if any_fell {
+            line.push(if r.fell { "FELL" } else { "no" }.into());
+        }
+        cells.push(line);
+    }
+    let cols = cells[0].len();
+    let width: Vec<usize> = (0..cols)
+        .map(|c| {
+            cells
+                .iter()
+                .map(|l| l[c].chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = String::new();
+    for line in &cells {
+        let mut text = String::new();
+        for (c, cell) in line.iter().enumerate() {
+            let pad = " ".repeat(width[c] - cell.chars().count());
+            // names left-aligned, numbers right-aligned
+            if c < 3 || c == 20 || c == 24 {
+                text.push_str(&format!("{cell}{pad}  "));
+            } else {
+                text.push_str(&format!("{pad}{cell}  "));
+            }
+        }
+        out.push_str(text.trim_end());
+        out.push('\n');
+    }
+    if !any_fell {
+        out.push_str("no run fell\n");
+    }
+    out.push_str(&format!(
+        "t90/ovs: first forward (v) and yaw-rate (ω) step of the command, from the chair's truth at \
+         100 Hz (n/a: no such step{}); rms e: shaped command − chair truth, 1 kHz;\n\
+         a, j: horizontal acceleration and jerk of the chair's rear-axle midpoint (truth, zero-phase \
+         2nd-order Butterworth at {} Hz before each differentiation); Φ: CoM lean, largest \
+         |component| (cmd: the controller's command, else the simulated robot's; Φ̇ filtered the \
+         same way);\n\
+         viol/active ticks: ticks with a constraint row beyond / within {:.0e} of its bound; worst \
+         margin: smallest b − Az over the run, in the row's unit (— : no rows); p50/p99/max: wall \
+         time of the pushing controller's step (the only non-deterministic columns); fail: ticks \
+         with a failed solve{}\n",
+        if report.quick {
+            " in the quick window"
+        } else {
+            ""
+        },
+        report.motion_filter_cutoff_hz,
+        report.violation_tolerance,
+        if report.quick {
+            format!("; --quick: first {QUICK_DURATION_S} s of each scenario")
+        } else {
+            String::new()
+        }
+    ));
+    out
+}
+
+static FONT: Once = Once::new();
+
+/// Registers the embedded DejaVu Sans as "sans-serif" (as `plots` does; registering the same
+/// bytes twice is harmless).
+fn register_font() {
+    FONT.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            include_bytes!("../../../assets/fonts/DejaVuSans.ttf"),
+        );
+    });
+}
+
+/// A panel: title and the value of a row (`None`: nothing to draw).
+type Metric = (&'static str, fn(&CompareRow) -> Option<f64>);
+
+const PLOTTED: [Metric; 6] = [
+    ("t90 of the forward step (s)", |r| {
+        r.forward_step.and_then(|s| s.t90_s)
+    }),
+    ("RMS yaw-rate error (rad/s)", |r| {
+        Some(r.rms_yaw_error_rad_s)
+    }),
+    ("peak chair acceleration (m/s²)", |r| {
+        Some(r.chair_accel_peak_m_s2)
+    }),
+    ("peak chair jerk (m/s³)", |r| Some(r.chair_jerk_peak_m_s3)),
+    ("peak commanded CoM lean (rad)", |r| {
+        Some(r.lean_commanded_peak_rad)
+    }),
+    ("p99 solve time (µs)", |r| Some(r.solve_time_p99_s * 1e6)),
+];
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// A PNG of six figures of the table as grouped horizontal bars: one group per scenario, one
+/// colour per formulation / solver.
+pub fn plot_report(report: &CompareReport, path: &Path) -> Result<(), PlotError> {
+    register_font();
+    let err = |e: Box<dyn std::error::Error>| PlotError {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let mut scenarios: Vec<&str> = Vec::new();
+    let mut combos: Vec<Combination> = Vec::new();
+    for r in &report.rows {
+        if !scenarios.contains(&r.scenario.as_str()) {
+            scenarios.push(&r.scenario);
+        }
+        if !combos.contains(&r.combination) {
+            combos.push(r.combination);
+        }
+    }
+    let draw = || -> Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(path, (1800, 1500)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let title = if report.quick {
+            format!("formulation × solver comparison (--quick: first {QUICK_DURATION_S} s)")
+        } else {
+            "formulation × solver comparison".to_string()
+        };
+        let root = root.titled(&title, ("sans-serif", 24))?;
+        let areas = root.split_evenly((3, 2));
+        let groups = scenarios.len().max(1) as f64;
+        let bar_h = 0.7 / combos.len().max(1) as f64;
+        for (p, (area, (name, value))) in areas.iter().zip(PLOTTED).enumerate() {
+            let hi = report
+                .rows
+                .iter()
+                .filter_map(value)
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max)
+                .max(1e-9);
+            let mut chart = ChartBuilder::on(area)
+                .caption(name, ("sans-serif", 18))
+                .margin(10)
+                .x_label_area_size(30)
+                .y_label_area_size(10)
+                .build_cartesian_2d(0.0..hi * 1.1, 0.0..groups)?;
+            chart
+                .configure_mesh()
+                .disable_y_mesh()
+                .y_labels(0)
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for (g, sc) in scenarios.iter().enumerate() {
+                // groups top to bottom in table order
+                let top = groups - g as f64;
+                chart.draw_series(std::iter::once(Text::new(
+                    sc.to_string(),
+                    (hi * 0.005, top - 0.04),
+                    ("sans-serif", 13),
+                )))?;
+            }
+            for (c, combo) in combos.iter().enumerate() {
+                let color = COLORS[c % COLORS.len()];
+                let bars: Vec<Rectangle<(f64, f64)>> = report
+                    .rows
+                    .iter()
+                    .filter(|r| r.combination == *combo)
+                    .filter_map(|r| {
+                        let g = scenarios.iter().position(|s| *s == r.scenario)?;
+                        let v = value(r).filter(|v| v.is_finite())?;
+                        let y0 = groups - g as f64 - 0.22 - (c as f64 + 1.0) * bar_h;
+                        Some(Rectangle::new(
+                            [(0.0, y0), (v, y0 + bar_h * 0.9)],
+                            color.filled(),
+                        ))
+                    })
+                    .collect();
+                // a figure the run does not have (no such step, or never reached)
+                let missing: Vec<Text<'_, (f64, f64), String>> = report
+                    .rows
+                    .iter()
+                    .filter(|r| r.combination == *combo && value(r).is_none_or(|v| !v.is_finite()))
+                    .filter_map(|r| {
+                        let g = scenarios.iter().position(|s| *s == r.scenario)?;
+                        let y = groups - g as f64 - 0.22 - c as f64 * bar_h;
+                        Some(Text::new(
+                            "n/a".to_string(),
+                            (hi * 0.005, y),
+                            ("sans-serif", 11).into_font().color(&color),
+                        ))
+                    })
+                    .collect();
+                chart.draw_series(missing)?;
+                let series = chart.draw_series(bars)?;
+                if p == 0 {
+                    series.label(combo.label()).legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                    });
+                }
+            }
+            if p == 0 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::LowerRight)
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 13))
+                    .draw()?;
+            }
+        }
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(err)
+}

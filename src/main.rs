@@ -41,6 +41,23 @@ enum Command {
         #[arg(long, value_enum, default_value = "truth")]
         parameters: Params,
     },
+    /// Run every formulation × solver on the pushing scenarios of config/scenarios/; print one
+    /// table of what each costs and buys; write it as JSON and a plot (docs/benchmark.md).
+    Compare {
+        /// Output directory (table.txt, compare.json, compare.png).
+        #[arg(long, default_value = "out/compare")]
+        out: PathBuf,
+        /// Only the first 8 s of each scenario.
+        #[arg(long)]
+        quick: bool,
+        /// Cut-off of the low-pass applied to the simulated chair velocity and CoM lean before
+        /// each differentiation (acceleration, jerk, lean rate), Hz.
+        #[arg(long, default_value_t = attendant_experiments::compare::MOTION_FILTER_CUTOFF_HZ)]
+        filter_hz: f64,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Run a scenario on the simulator: prints the results, writes the MCAP log and a JSON summary.
     Run {
         /// Scenario file, e.g. config/scenarios/hold_wheelchair.toml.
@@ -82,6 +99,12 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Describe { robot, wheelchair } => describe(&robot, &wheelchair),
         Command::Experiments { out, parameters } => experiments(&out, parameters),
+        Command::Compare {
+            out,
+            quick,
+            filter_hz,
+            quiet,
+        } => compare(&out, quick, filter_hz, quiet),
         #[cfg(feature = "gamepad")]
         Command::Gamepad { seconds } => {
             let mut pad = gamepad::GilrsSource::new(attendant_control::gamepad::GamepadConfig {
@@ -242,6 +265,77 @@ fn experiments(out: &Path, parameters: Params) -> Result<()> {
         wall.elapsed().as_secs_f64(),
         out.join("metrics.json").display(),
         out.display()
+    );
+    Ok(())
+}
+
+fn compare(out: &Path, quick: bool, filter_hz: f64, quiet: bool) -> Result<()> {
+    use attendant_experiments::compare;
+    let root = attendant_experiments::scenario::find_root(&std::env::current_dir()?);
+    let dir = root.join("config/scenarios");
+    let scenarios = compare::load_scenarios(&dir)
+        .with_context(|| format!("loading the pushing scenarios of {}", dir.display()))?;
+    let combinations = compare::combinations();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    println!(
+        "{} scenarios × {} formulation/solver combinations{}: {}",
+        scenarios.len(),
+        combinations.len(),
+        if quick { " (--quick)" } else { "" },
+        combinations
+            .iter()
+            .map(|c| c.label())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(1)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix} [{bar:40}] {pos}/{len} ms simulated ({per_sec}, eta {eta}) {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let wall = std::time::Instant::now();
+    let options = compare::CompareOptions {
+        quick,
+        motion_filter_cutoff_hz: filter_hz,
+    };
+    let report = compare::run(&scenarios, &combinations, options, |p| {
+        bar.set_length(p.steps_total);
+        bar.set_position(p.steps_done);
+        bar.set_prefix(format!("run {}/{}", p.run + 1, p.runs));
+        bar.set_message(format!("{} {}", p.scenario, p.combination.label()));
+    })?;
+    bar.finish_and_clear();
+    let table = compare::format_table(&report);
+    println!("{table}");
+    let table_path = out.join("table.txt");
+    std::fs::write(&table_path, &table)
+        .with_context(|| format!("writing {}", table_path.display()))?;
+    let json_path = out.join("compare.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    let png_path = out.join("compare.png");
+    compare::plot_report(&report, &png_path)?;
+    if let Some(r) = report.rows.iter().find(|r| !r.is_finite()) {
+        eprintln!(
+            "warning: {} {} has a non-finite figure",
+            r.scenario,
+            r.combination.label()
+        );
+    }
+    println!(
+        "{} runs in {:.1} s wall; table: {}, JSON: {}, plot: {}",
+        report.rows.len(),
+        wall.elapsed().as_secs_f64(),
+        table_path.display(),
+        json_path.display(),
+        png_path.display()
     );
     Ok(())
 }

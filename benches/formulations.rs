@@ -9,7 +9,8 @@
 //!   solver without in-place updates would pay. The drop of the controller is not timed.
 //!
 //! The combinations are `compare::combinations()` (every formulation with every solver of this
-//! build that solves it exactly; `--features osqp` adds OSQP). `benches/pushing.rs` has the
+//! build that solves it exactly; `--features osqp` adds OSQP), each with the pushing config
+//! `compare` runs it with (its formulation's own `config/controller/pushing_<name>.toml`). `benches/pushing.rs` has the
 //! in-place tick on synthetic inputs and its percentile spread; this bench does not repeat it.
 //! `cargo bench --bench formulations [--features osqp]`.
 #![allow(missing_docs)]
@@ -34,7 +35,7 @@ fn formulations(c: &mut Criterion) {
     let dt = setup.dt_s();
     let mut group = c.benchmark_group("formulation_tick");
     for combo in compare::combinations() {
-        let s = setup.with_combination(combo);
+        let s = setup.for_combination(&sc, combo).expect("setup");
         let name = format!("{}_{}", combo.formulation.name(), combo.solver.name());
         let mut ctl = s.build().expect("controller");
         let mut k = 0usize;

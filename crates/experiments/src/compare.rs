@@ -177,10 +177,31 @@ pub fn load_scenarios(dir: &Path) -> Result<Vec<Scenario>, CompareError> {
     Ok(out)
 }
 
-/// The scenario with its pushing controller's formulation and solver replaced (every other
-/// setting of its pushing config is kept).
+/// The pushing config a formulation is tuned with, relative to the repository root.
+pub fn formulation_config_path(formulation: FormulationKind) -> String {
+    format!("config/controller/pushing_{}.toml", formulation.name())
+}
+
+/// The scenario as a combination runs it: the pushing controller from the formulation's own
+/// config ([`formulation_config_path`]) if the repository has one, else the scenario's with the
+/// formulation replaced; then the solver replaced. The scenario's plant, command, seed and
+/// duration are kept.
 pub fn with_combination(sc: &Scenario, c: Combination) -> Result<Scenario, CompareError> {
-    let mut sc = sc.clone();
+    if sc.pushing.is_none() {
+        return Err(CompareError::NotPushing {
+            scenario: sc.file.name.clone(),
+        });
+    }
+    let own = formulation_config_path(c.formulation);
+    let mut sc = if sc.root.join(&own).is_file() {
+        // through the scenario loader, so that the config is validated and adjusted for
+        // simulation as the scenario's own is
+        let mut file = sc.file.clone();
+        file.pushing = Some(own);
+        Scenario::from_file(file, &sc.path, &sc.root)?
+    } else {
+        sc.clone()
+    };
     let Some(p) = sc.pushing.as_mut() else {
         return Err(CompareError::NotPushing {
             scenario: sc.file.name.clone(),
@@ -285,12 +306,14 @@ impl ControllerSetup {
         })
     }
 
-    /// The same setup with another formulation and solver.
-    pub fn with_combination(&self, c: Combination) -> Self {
-        let mut s = *self;
-        s.config.formulation = c.formulation;
-        s.config.solver = c.solver;
-        s
+    /// The same robot, chair and initial parameters with the pushing config a combination runs
+    /// with on `sc` (see [`with_combination`]).
+    pub fn for_combination(&self, sc: &Scenario, c: Combination) -> Result<Self, CompareError> {
+        let sc = with_combination(sc, c)?;
+        let config = sc.pushing.ok_or_else(|| CompareError::NotPushing {
+            scenario: sc.file.name.clone(),
+        })?;
+        Ok(Self { config, ..*self })
     }
 
     /// A fresh controller (sets its solver up).
@@ -507,10 +530,13 @@ pub struct CompareRow {
     pub ticks: u64,
     /// Ticks on which the formulation's worst constraint row exceeded [`VIOLATION_TOLERANCE`].
     pub violation_ticks: u64,
-    /// Ticks on which some constraint row was at or beyond its bound (margin ≤ tolerance).
+    /// Ticks on which the worst row was an inequality at or beyond its bound (margin ≤
+    /// tolerance). The controller reports one row per tick: when an equality row has the larger
+    /// residual (the MPC's dynamics), an active inequality on that tick is not counted.
     pub bound_active_ticks: u64,
-    /// Smallest margin `b − A z` of any constraint row over the run (negative: violated), in the
-    /// row's unit; `None` for a formulation without constraint rows.
+    /// Smallest margin `b − A z` of any constraint row over the run (negative: violated; for an
+    /// equality row, minus its residual), in the row's unit; `None` for a formulation without
+    /// constraint rows.
     pub worst_margin: Option<f64>,
     /// Label of the row with that margin.
     pub worst_row: Option<String>,
@@ -834,7 +860,10 @@ pub fn run_case(
                 if amount > VIOLATION_TOLERANCE {
                     violation_ticks += 1;
                 }
-                if margin <= VIOLATION_TOLERANCE {
+                // an equality row (the MPC's dynamics) is always "at its bound": only an
+                // inequality row counts as an active bound
+                let equality = probe.controller().qp().row_is_equality(row);
+                if !equality && margin <= VIOLATION_TOLERANCE {
                     bound_active_ticks += 1;
                 }
                 if worst.is_none_or(|(m, _)| margin < m) {
@@ -1013,7 +1042,8 @@ pub fn format_table(report: &CompareReport) -> String {
          2nd-order Butterworth at {} Hz before each differentiation); Φ: CoM lean, largest \
          |component| (cmd: the controller's command, else the simulated robot's; Φ̇ filtered the \
          same way);\n\
-         viol/active ticks: ticks with a constraint row beyond / within {:.0e} of its bound; worst \
+         viol ticks: ticks with a constraint row beyond its bound (an equality: residual) by more \
+         than {:.0e}; active ticks: ticks whose worst row is an inequality at its bound; worst \
          margin: smallest b − Az over the run, in the row's unit (— : no rows); p50/p99/max: wall \
          time of the pushing controller's step (the only non-deterministic columns); fail: ticks \
          with a failed solve{}\n",

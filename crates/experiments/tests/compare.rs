@@ -33,8 +33,7 @@ const CONSTRAINED_CLARABEL: Combination = Combination {
 };
 
 /// The quick subset: the occupied steps (its constraints bind), the body pushes, the turn in
-/// place and the 34.6 kg chair at top speed, 8 s each, with the three combinations every build
-/// has (OSQP is added to `compare::combinations()` only with the feature).
+/// place and the 34.6 kg chair at top speed, 8 s each, with every combination of this build.
 fn quick_report() -> CompareReport {
     let wanted = [
         "push_steps_occupied",
@@ -57,19 +56,10 @@ fn quick_report() -> CompareReport {
         ..Default::default()
     };
     let mut last = 0;
-    let report = compare::run(
-        &subset,
-        &[
-            BASELINE_CLOSED_FORM,
-            BASELINE_CLARABEL,
-            CONSTRAINED_CLARABEL,
-        ],
-        options,
-        |p| {
-            assert!(p.steps_done >= last && p.steps_done <= p.steps_total);
-            last = p.steps_done;
-        },
-    )
+    let report = compare::run(&subset, &compare::combinations(), options, |p| {
+        assert!(p.steps_done >= last && p.steps_done <= p.steps_total);
+        last = p.steps_done;
+    })
     .expect("comparison runs");
     assert!(last > 0, "progress was reported");
     report
@@ -114,7 +104,7 @@ fn trajectory_figures(r: &CompareRow) -> Vec<(&'static str, f64)> {
 #[test]
 fn the_harness_compares_formulations_on_the_same_scenarios() {
     let report = quick_report();
-    assert_eq!(report.rows.len(), 4 * 3);
+    assert_eq!(report.rows.len(), 4 * compare::combinations().len());
     for r in &report.rows {
         let what = format!("{} {}", r.scenario, r.combination.label());
         assert!(r.is_finite(), "{what}: non-finite figure in {r:?}");
@@ -177,7 +167,8 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     let sc = Scenario::load(&scenario_dir().join("push_steps_occupied.toml")).expect("scenario");
     let (setup, _) = compare::record_inputs(&sc, 0.0, 1).expect("setup");
     let constrained = setup
-        .with_combination(CONSTRAINED_CLARABEL)
+        .for_combination(&sc, CONSTRAINED_CLARABEL)
+        .expect("setup")
         .build()
         .expect("controller");
     let labels = &constrained.qp().row_labels;
@@ -234,11 +225,13 @@ fn the_baseline_solvers_agree_tick_by_tick() {
     let (setup, inputs) = compare::record_inputs(&sc, 0.9, 300).expect("recorded");
     assert_eq!(inputs.len(), 300);
     let mut a = setup
-        .with_combination(BASELINE_CLOSED_FORM)
+        .for_combination(&sc, BASELINE_CLOSED_FORM)
+        .expect("setup")
         .build()
         .expect("closed form");
     let mut b = setup
-        .with_combination(BASELINE_CLARABEL)
+        .for_combination(&sc, BASELINE_CLARABEL)
+        .expect("setup")
         .build()
         .expect("clarabel");
     let mut largest_lean = 0.0_f64;
@@ -384,4 +377,28 @@ fn the_filter_passes_slow_signals_and_the_derivative_is_exact_on_lines() {
             .iter()
             .all(|d| (d - 3.0).abs() < 1e-9)
     );
+}
+
+#[test]
+fn each_formulation_runs_with_its_own_pushing_config() {
+    // the scenario names the constrained config; every combination gets its formulation's own
+    // file (if the repository has one) with the solver replaced and no wall-clock limit
+    let sc = Scenario::load(&scenario_dir().join("push_steps_occupied.toml")).expect("scenario");
+    for c in compare::combinations() {
+        let run = compare::with_combination(&sc, c).expect("combination");
+        let cfg = run.pushing.expect("pushing");
+        assert_eq!((cfg.formulation, cfg.solver), (c.formulation, c.solver));
+        assert!(cfg.clarabel.time_limit_s.is_infinite(), "{}", c.label());
+        // the plant and the command are the scenario's
+        assert_eq!(run.file.command, sc.file.command);
+        assert_eq!(run.file.seed, sc.file.seed);
+        let path = root().join(compare::formulation_config_path(c.formulation));
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            let mut own: attendant_control::pushing::PushingControllerConfig =
+                toml::from_str(&text).expect("config parses");
+            own.solver = c.solver;
+            own.clarabel.time_limit_s = f64::INFINITY;
+            assert_eq!(cfg, own, "{}", path.display());
+        }
+    }
 }

@@ -47,6 +47,12 @@ pub const QUICK_DURATION_S: f64 = 8.0;
 /// (docs/benchmark.md); compare formulations at one cut-off.
 pub const MOTION_FILTER_CUTOFF_HZ: f64 = 5.0;
 
+/// OSQP's wall-clock limit in the harness, s: in effect none (its config must be finite). The
+/// scenario loader lifts Clarabel's limit so that a run does not depend on the machine's load;
+/// the harness does the same for OSQP, whose limit the MPC's solves reached (the twin check
+/// caught the runner's and the twin's outputs differing).
+pub const OSQP_TIME_LIMIT_S: f64 = 3600.0;
+
 /// Sampling period of the step responses (as `attendant experiments`), s.
 pub const STEP_SAMPLE_PERIOD_S: f64 = 0.01;
 
@@ -184,8 +190,8 @@ pub fn formulation_config_path(formulation: FormulationKind) -> String {
 
 /// The scenario as a combination runs it: the pushing controller from the formulation's own
 /// config ([`formulation_config_path`]) if the repository has one, else the scenario's with the
-/// formulation replaced; then the solver replaced. The scenario's plant, command, seed and
-/// duration are kept.
+/// formulation replaced; then the solver replaced, and OSQP's wall-clock limit lifted
+/// ([`OSQP_TIME_LIMIT_S`]). The scenario's plant, command, seed and duration are kept.
 pub fn with_combination(sc: &Scenario, c: Combination) -> Result<Scenario, CompareError> {
     if sc.pushing.is_none() {
         return Err(CompareError::NotPushing {
@@ -209,6 +215,7 @@ pub fn with_combination(sc: &Scenario, c: Combination) -> Result<Scenario, Compa
     };
     p.formulation = c.formulation;
     p.solver = c.solver;
+    p.osqp.time_limit_s = OSQP_TIME_LIMIT_S;
     Ok(sc)
 }
 

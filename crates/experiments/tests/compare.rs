@@ -382,13 +382,14 @@ fn the_filter_passes_slow_signals_and_the_derivative_is_exact_on_lines() {
 #[test]
 fn each_formulation_runs_with_its_own_pushing_config() {
     // the scenario names the constrained config; every combination gets its formulation's own
-    // file (if the repository has one) with the solver replaced and no wall-clock limit
+    // file (if the repository has one) with the solver replaced and no wall-clock limits
     let sc = Scenario::load(&scenario_dir().join("push_steps_occupied.toml")).expect("scenario");
     for c in compare::combinations() {
         let run = compare::with_combination(&sc, c).expect("combination");
         let cfg = run.pushing.expect("pushing");
         assert_eq!((cfg.formulation, cfg.solver), (c.formulation, c.solver));
         assert!(cfg.clarabel.time_limit_s.is_infinite(), "{}", c.label());
+        assert_eq!(cfg.osqp.time_limit_s, compare::OSQP_TIME_LIMIT_S);
         // the plant and the command are the scenario's
         assert_eq!(run.file.command, sc.file.command);
         assert_eq!(run.file.seed, sc.file.seed);
@@ -398,6 +399,7 @@ fn each_formulation_runs_with_its_own_pushing_config() {
                 toml::from_str(&text).expect("config parses");
             own.solver = c.solver;
             own.clarabel.time_limit_s = f64::INFINITY;
+            own.osqp.time_limit_s = compare::OSQP_TIME_LIMIT_S;
             assert_eq!(cfg, own, "{}", path.display());
         }
     }

@@ -3,15 +3,18 @@
 //! lean, constraints).
 //!
 //! The closed loop is the [`Runner`]'s, unchanged. Beside it the harness runs a second pushing
-//! controller built from the same configuration and fed, at every pushing tick, the input the
-//! runner's controller got (reconstructed from the runner's state); the wall time of *that*
-//! controller's `step` is the solve time. Each tick the two outputs must be equal (they are
-//! the same deterministic computation on the same input), otherwise the run stops with
-//! [`CompareError::Diverged`] — so the timed computation is the one that drove the plant. The
-//! controller itself never reads a clock.
+//! controller (the twin) built from the same configuration and fed, at every pushing tick, the
+//! input the runner's controller got (reconstructed from the runner's state); the wall time of
+//! the twin's `step` is the solve time. Each tick the two outputs are compared: with a
+//! deterministic solver they are equal (the same computation on the same input), so the timed
+//! computation is the one that drove the plant. OSQP is not deterministic (built with
+//! profiling, it picks its rho-update interval from measured time), so its twin can drift from
+//! the runner's controller; the row counts the ticks where they differed. The figures are the
+//! runner's; the controller itself never reads a clock.
 //!
-//! Every figure but the solve times is deterministic (seeded sensor noise, no wall-clock limit
-//! on Clarabel in simulation); the solve times depend on the machine and its load.
+//! With Clarabel and the closed form every figure but the solve times is deterministic (seeded
+//! sensor noise, no wall-clock limit in simulation); the solve times depend on the machine and
+//! its load.
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -84,18 +87,6 @@ pub enum CompareError {
     NotPushing {
         /// The scenario's name.
         scenario: String,
-    },
-    /// The harness's controller and the runner's gave different outputs on the same input.
-    #[error(
-        "scenario {scenario}, {combination}: the harness's controller diverged from the runner's at t = {time_s} s"
-    )]
-    Diverged {
-        /// The scenario's name.
-        scenario: String,
-        /// `formulation / solver`.
-        combination: String,
-        /// Simulated time of the tick, s.
-        time_s: f64,
     },
     /// An option is out of range.
     #[error("option `{option}`: {reason}")]
@@ -339,9 +330,11 @@ impl ControllerSetup {
 pub struct Tick {
     /// The input the runner's controller got.
     pub input: PushingControllerInput,
-    /// The output (the harness's controller's, equal to the runner's).
+    /// The runner's controller's output (what drove the plant).
     pub output: PushingControllerOutput,
-    /// Wall time of the harness's controller's `step`, s.
+    /// Whether the twin's output on the same input was equal to it.
+    pub twin_matches: bool,
+    /// Wall time of the twin's `step`, s.
     pub step_time_s: f64,
 }
 
@@ -363,7 +356,6 @@ pub struct Probe {
     controller: PushingController,
     setup: ControllerSetup,
     next_tick_s: f64,
-    scenario: String,
 }
 
 impl Probe {
@@ -376,7 +368,6 @@ impl Probe {
             runner,
             setup,
             next_tick_s: 0.0,
-            scenario: sc.file.name.clone(),
         })
     }
 
@@ -396,8 +387,8 @@ impl Probe {
     }
 
     /// One simulation step of the closed loop; on a pushing tick, the twin controller steps on
-    /// the same input, timed, and its output is checked against the runner's.
-    pub fn step(&mut self) -> Result<ProbeStep, CompareError> {
+    /// the same input, timed, and its output is compared with the runner's.
+    pub fn step(&mut self) -> ProbeStep {
         // what the runner's controller reads this step, taken before the runner changes it:
         // the hands from the last low-level report, the frame heading from the setpoint
         let rep = self.runner.last().2;
@@ -413,13 +404,13 @@ impl Probe {
         .then_some(rep.balance.com_lean_rad);
         let frame_yaw_rad = self.runner.setpoint_mut().balance.yaw_rad;
         if !self.runner.step() {
-            return Ok(ProbeStep::Finished);
+            return ProbeStep::Finished;
         }
         let frame = self.runner.last().0;
         let t = frame.time_s;
         // the runner's schedule (runner.rs): a tick when t reaches the due time
         if t + 1e-9 < self.next_tick_s {
-            return Ok(ProbeStep::Stepped(None));
+            return ProbeStep::Stepped(None);
         }
         let dt = self.setup.dt_s();
         self.next_tick_s = t + dt;
@@ -433,24 +424,15 @@ impl Probe {
             com_lean_rad,
         };
         let start = Instant::now();
-        let output = self.controller.step(std::hint::black_box(&input), dt);
+        let twin = self.controller.step(std::hint::black_box(&input), dt);
         let step_time_s = start.elapsed().as_secs_f64();
-        if output != *self.runner.pushing_output() {
-            return Err(CompareError::Diverged {
-                scenario: self.scenario.clone(),
-                combination: Combination {
-                    formulation: self.setup.config.formulation,
-                    solver: self.setup.config.solver,
-                }
-                .label(),
-                time_s: t,
-            });
-        }
-        Ok(ProbeStep::Stepped(Some(Tick {
+        let output = *self.runner.pushing_output();
+        ProbeStep::Stepped(Some(Tick {
             input,
             output,
+            twin_matches: twin == output,
             step_time_s,
-        })))
+        }))
     }
 }
 
@@ -464,7 +446,7 @@ pub fn record_inputs(
     let mut probe = Probe::new(sc)?;
     let mut inputs = Vec::with_capacity(count);
     while inputs.len() < count {
-        match probe.step()? {
+        match probe.step() {
             ProbeStep::Finished => break,
             ProbeStep::Stepped(Some(tick)) if tick.input.time_s + 1e-9 >= from_s => {
                 inputs.push(tick.input)
@@ -559,6 +541,11 @@ pub struct CompareRow {
     pub failure_statuses: Vec<(SolveStatus, u64)>,
     /// Whether the balancer declared a fall.
     pub fell: bool,
+    /// Pushing ticks on which the timed twin's output differed from the runner's controller's
+    /// (0 for a deterministic solver; OSQP's can drift, and then its timing is of a near copy).
+    pub twin_mismatch_ticks: u64,
+    /// Simulated time of the first such tick, s.
+    pub twin_first_mismatch_s: Option<f64>,
 }
 
 impl CompareRow {
@@ -592,6 +579,7 @@ impl CompareRow {
             ]
             .iter()
             .chain(self.worst_margin.as_ref())
+            .chain(self.twin_first_mismatch_s.as_ref())
             .all(|v| v.is_finite())
     }
 }
@@ -810,9 +798,10 @@ pub fn run_case(
     let mut prev_lean = [0.0; 2];
     let (mut violation_ticks, mut bound_active_ticks, mut solver_failures) = (0, 0, 0);
     let mut failure_statuses: Vec<(SolveStatus, u64)> = Vec::new();
+    let (mut twin_mismatch_ticks, mut twin_first_mismatch_s) = (0, None);
     let mut worst: Option<(f64, usize)> = None;
     loop {
-        let tick = match probe.step()? {
+        let tick = match probe.step() {
             ProbeStep::Finished => break,
             ProbeStep::Stepped(tick) => tick,
         };
@@ -841,6 +830,10 @@ pub fn run_case(
         }
         let Some(tick) = tick else { continue };
         times.push(tick.step_time_s);
+        if !tick.twin_matches {
+            twin_mismatch_ticks += 1;
+            twin_first_mismatch_s.get_or_insert(tick.input.time_s);
+        }
         let out = &tick.output;
         let lean = out.balance.com_lean_rad;
         lean_cmd_peak = lean_cmd_peak.max(lean[0].abs().max(lean[1].abs()));
@@ -921,6 +914,8 @@ pub fn run_case(
         solver_failures,
         failure_statuses,
         fell: r.summary().fallen,
+        twin_mismatch_ticks,
+        twin_first_mismatch_s,
     })
 }
 
@@ -965,9 +960,13 @@ pub fn format_table(report: &CompareReport) -> String {
     };
     let mut cells: Vec<Vec<String>> = Vec::new();
     let any_fell = report.rows.iter().any(|r| r.fell);
+    let any_mismatch = report.rows.iter().any(|r| r.twin_mismatch_ticks > 0);
     let mut headers: Vec<&str> = HEADERS.to_vec();
     if any_fell {
         headers.push("fell");
+    }
+    if any_mismatch {
+        headers.push("twin≠ ticks");
     }
     cells.push(headers.iter().map(|h| h.to_string()).collect());
     for r in &report.rows {
@@ -1012,6 +1011,12 @@ pub fn format_table(report: &CompareReport) -> String {
         if any_fell {
             line.push(if r.fell { "FELL" } else { "no" }.into());
         }
+        if any_mismatch {
+            line.push(match r.twin_first_mismatch_s {
+                Some(t) => format!("{} (from {t:.2} s)", r.twin_mismatch_ticks),
+                None => "0".into(),
+            });
+        }
         cells.push(line);
     }
     let cols = cells[0].len();
@@ -1041,6 +1046,13 @@ pub fn format_table(report: &CompareReport) -> String {
     }
     if !any_fell {
         out.push_str("no run fell\n");
+    }
+    if any_mismatch {
+        out.push_str(
+            "twin≠ ticks: ticks on which the timed twin's output differed from the runner's \
+             controller's (OSQP picks its rho-update interval from measured time); from then on \
+             the timing is of a near copy\n",
+        );
     }
     out.push_str(&format!(
         "t90/ovs: first forward (v) and yaw-rate (ω) step of the command, from the chair's truth at \
@@ -1084,33 +1096,55 @@ fn register_font() {
     });
 }
 
-/// A panel: title and the value of a row (`None`: nothing to draw).
-type Metric = (&'static str, fn(&CompareRow) -> Option<f64>);
+/// A panel: title, the value of a row (`None`: nothing to draw), and whether its axis is
+/// logarithmic.
+type Metric = (&'static str, fn(&CompareRow) -> Option<f64>, bool);
 
 const PLOTTED: [Metric; 6] = [
-    ("t90 of the forward step (s)", |r| {
-        r.forward_step.and_then(|s| s.t90_s)
-    }),
-    ("RMS yaw-rate error (rad/s)", |r| {
-        Some(r.rms_yaw_error_rad_s)
-    }),
-    ("peak chair acceleration (m/s²)", |r| {
-        Some(r.chair_accel_peak_m_s2)
-    }),
-    ("peak chair jerk (m/s³)", |r| Some(r.chair_jerk_peak_m_s3)),
-    ("peak commanded CoM lean (rad)", |r| {
-        Some(r.lean_commanded_peak_rad)
-    }),
-    ("p99 solve time (µs)", |r| Some(r.solve_time_p99_s * 1e6)),
+    (
+        "t90 of the forward step (s)",
+        |r| r.forward_step.and_then(|s| s.t90_s),
+        false,
+    ),
+    (
+        "RMS yaw-rate error (rad/s)",
+        |r| Some(r.rms_yaw_error_rad_s),
+        false,
+    ),
+    (
+        "peak chair acceleration (m/s²)",
+        |r| Some(r.chair_accel_peak_m_s2),
+        false,
+    ),
+    (
+        "peak chair jerk (m/s³)",
+        |r| Some(r.chair_jerk_peak_m_s3),
+        false,
+    ),
+    (
+        "peak commanded CoM lean (rad)",
+        |r| Some(r.lean_commanded_peak_rad),
+        false,
+    ),
+    (
+        "p99 solve time (µs, log scale)",
+        |r| Some(r.solve_time_p99_s * 1e6),
+        true,
+    ),
 ];
 
-const COLORS: [RGBColor; 6] = [
+/// One colour per combination (matplotlib's tab10; they repeat beyond ten combinations).
+const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 /// A PNG of six figures of the table as grouped horizontal bars: one group per scenario, one
@@ -1143,32 +1177,57 @@ pub fn plot_report(report: &CompareReport, path: &Path) -> Result<(), PlotError>
         let areas = root.split_evenly((3, 2));
         let groups = scenarios.len().max(1) as f64;
         let bar_h = 0.7 / combos.len().max(1) as f64;
-        for (p, (area, (name, value))) in areas.iter().zip(PLOTTED).enumerate() {
-            let hi = report
-                .rows
-                .iter()
-                .filter_map(value)
-                .filter(|v| v.is_finite())
-                .fold(0.0, f64::max)
-                .max(1e-9);
+        for (p, (area, (name, value, log))) in areas.iter().zip(PLOTTED).enumerate() {
+            // the plotted coordinate: the value, or its log10 on a log panel
+            let coord = |r: &CompareRow| {
+                value(r)
+                    .filter(|v| v.is_finite() && (!log || *v > 0.0))
+                    .map(|v| if log { v.log10() } else { v })
+            };
+            let (lo, hi) = if log {
+                let (a, b) = report
+                    .rows
+                    .iter()
+                    .filter_map(coord)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                        (a.min(v), b.max(v))
+                    });
+                if a.is_finite() {
+                    (a.floor(), b.ceil().max(a.floor() + 1.0))
+                } else {
+                    (0.0, 1.0)
+                }
+            } else {
+                let b = report.rows.iter().filter_map(coord).fold(0.0, f64::max);
+                (0.0, b.max(1e-9) * 1.1)
+            };
             let mut chart = ChartBuilder::on(area)
                 .caption(name, ("sans-serif", 18))
                 .margin(10)
                 .x_label_area_size(30)
                 .y_label_area_size(10)
-                .build_cartesian_2d(0.0..hi * 1.1, 0.0..groups)?;
+                .build_cartesian_2d(lo..hi, 0.0..groups)?;
+            let tick_label = |x: &f64| {
+                if log {
+                    format!("{}", 10f64.powf(*x))
+                } else {
+                    format!("{x}")
+                }
+            };
             chart
                 .configure_mesh()
                 .disable_y_mesh()
                 .y_labels(0)
+                .x_label_formatter(&tick_label)
                 .label_style(("sans-serif", 12))
                 .draw()?;
+            let text_x = lo + (hi - lo) * 0.005;
             for (g, sc) in scenarios.iter().enumerate() {
                 // groups top to bottom in table order
                 let top = groups - g as f64;
                 chart.draw_series(std::iter::once(Text::new(
                     sc.to_string(),
-                    (hi * 0.005, top - 0.04),
+                    (text_x, top - 0.04),
                     ("sans-serif", 13),
                 )))?;
             }
@@ -1180,10 +1239,10 @@ pub fn plot_report(report: &CompareReport, path: &Path) -> Result<(), PlotError>
                     .filter(|r| r.combination == *combo)
                     .filter_map(|r| {
                         let g = scenarios.iter().position(|s| *s == r.scenario)?;
-                        let v = value(r).filter(|v| v.is_finite())?;
+                        let v = coord(r)?;
                         let y0 = groups - g as f64 - 0.22 - (c as f64 + 1.0) * bar_h;
                         Some(Rectangle::new(
-                            [(0.0, y0), (v, y0 + bar_h * 0.9)],
+                            [(lo, y0), (v, y0 + bar_h * 0.9)],
                             color.filled(),
                         ))
                     })
@@ -1192,13 +1251,13 @@ pub fn plot_report(report: &CompareReport, path: &Path) -> Result<(), PlotError>
                 let missing: Vec<Text<'_, (f64, f64), String>> = report
                     .rows
                     .iter()
-                    .filter(|r| r.combination == *combo && value(r).is_none_or(|v| !v.is_finite()))
+                    .filter(|r| r.combination == *combo && coord(r).is_none())
                     .filter_map(|r| {
                         let g = scenarios.iter().position(|s| *s == r.scenario)?;
                         let y = groups - g as f64 - 0.22 - c as f64 * bar_h;
                         Some(Text::new(
                             "n/a".to_string(),
-                            (hi * 0.005, y),
+                            (text_x, y),
                             ("sans-serif", 11).into_font().color(&color),
                         ))
                     })

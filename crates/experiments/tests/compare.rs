@@ -117,6 +117,13 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     for r in &report.rows {
         let what = format!("{} {}", r.scenario, r.combination.label());
         assert!(r.is_finite(), "{what}: non-finite figure in {r:?}");
+        // the twin got the input the runner's controller got, and these solvers are
+        // deterministic: the timed computation is the one that drove the plant
+        assert_eq!(
+            r.twin_mismatch_ticks, 0,
+            "{what}: from {:?}",
+            r.twin_first_mismatch_s
+        );
         assert!(!r.fell, "{what}: fell");
         // 100 Hz pushing ticks over the 8 s window (the first tick at t = 1 ms)
         assert_eq!(r.ticks, 800, "{what}");

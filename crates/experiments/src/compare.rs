@@ -52,8 +52,7 @@ pub const MOTION_FILTER_CUTOFF_HZ: f64 = 5.0;
 
 /// OSQP's wall-clock limit in the harness, s: in effect none (its config must be finite). The
 /// scenario loader lifts Clarabel's limit so that a run does not depend on the machine's load;
-/// the harness does the same for OSQP, whose limit the MPC's solves reached (the twin check
-/// caught the runner's and the twin's outputs differing).
+/// the harness does the same for OSQP, whose 5 ms the MPC's solves exceed.
 pub const OSQP_TIME_LIMIT_S: f64 = 3600.0;
 
 /// Sampling period of the step responses (as `attendant experiments`), s.

@@ -7,14 +7,14 @@
 //! input the runner's controller got (reconstructed from the runner's state); the wall time of
 //! the twin's `step` is the solve time. Each tick the two outputs are compared: with a
 //! deterministic solver they are equal (the same computation on the same input), so the timed
-//! computation is the one that drove the plant. OSQP is not deterministic (built with
-//! profiling, it picks its rho-update interval from measured time: the likely cause), so its
-//! twin can drift from the runner's controller; the row counts the ticks where they differed. The figures are the
+//! computation is the one that drove the plant. With a solver that is not deterministic (OSQP
+//! was one while it chose its rho-update interval from measured time) the twin can drift from
+//! the runner's controller; the row counts the ticks where they differed. The figures are the
 //! runner's; the controller itself never reads a clock.
 //!
-//! With Clarabel and the closed form every figure but the solve times is deterministic (seeded
-//! sensor noise, no wall-clock limit in simulation); the solve times depend on the machine and
-//! its load.
+//! With deterministic solvers every figure but the solve times is reproducible (seeded sensor
+//! noise, no wall-clock limits in simulation); the solve times depend on the machine and its
+//! load.
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -541,8 +541,7 @@ pub struct CompareRow {
     /// Whether the balancer declared a fall.
     pub fell: bool,
     /// Pushing ticks on which the timed twin's output differed from the runner's controller's
-    /// (0 for a deterministic solver; OSQP's twin can drift, and then its timing is of a near
-    /// copy).
+    /// (0 for a deterministic solver; otherwise the timing from then on is of a near copy).
     pub twin_mismatch_ticks: u64,
     /// Simulated time of the first such tick, s.
     pub twin_first_mismatch_s: Option<f64>,
@@ -1050,8 +1049,8 @@ pub fn format_table(report: &CompareReport) -> String {
     if any_mismatch {
         out.push_str(
             "twin≠ ticks: ticks on which the timed twin's output differed from the runner's \
-             controller's (OSQP is not deterministic: docs/benchmark.md); from then on the timing \
-             is of a near copy\n",
+             controller's (a solver that is not deterministic: docs/benchmark.md); from then on the \
+             timing is of a near copy\n",
         );
     }
     out.push_str(&format!(

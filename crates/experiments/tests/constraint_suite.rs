@@ -115,7 +115,8 @@ fn regression_falls_found_by_the_suite() {
 }
 
 /// Falls the 1000-seed suite found with perturbations (`ATTENDANT_SUITE_PERTURB=1`,
-/// 2026-12-13: baseline 26 of 1000, constrained 8 of 1000, MPC 2 of 1000; no commanded limit
+/// 2026-12-13, with the lean dead-reckoned across IMU gaps: baseline 21 of 1000, constrained 6 of
+/// 1000, MPC 2 of 1000 (before dead reckoning; 26 and 8 for the others); no commanded limit
 /// exceeded).
 /// Known failing, hence ignored; `-- --ignored --nocapture` prints what each seed drew.
 #[test]
@@ -126,14 +127,11 @@ fn regression_perturbed_falls_found_by_the_suite() {
             (
                 Variant::BOTH[0],
                 &[
-                    48_u64, 60, 153, 254, 260, 263, 280, 284, 351, 360, 379, 391, 393, 396, 496,
-                    548, 552, 604, 695, 708, 795, 796, 841, 876, 918, 971,
+                    48_u64, 60, 153, 263, 280, 360, 391, 393, 472, 496, 548, 552, 604, 695, 708,
+                    795, 796, 841, 876, 918, 971,
                 ][..],
             ),
-            (
-                Variant::BOTH[1],
-                &[2_u64, 60, 315, 396, 436, 604, 614, 954][..],
-            ),
+            (Variant::BOTH[1], &[2_u64, 60, 436, 604, 614, 954][..]),
             (Variant::ALL[2], &[614_u64, 952][..]),
         ],
         true,

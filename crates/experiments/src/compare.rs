@@ -4,7 +4,7 @@
 //!
 //! The closed loop is the [`Runner`]'s, unchanged. Beside it the harness runs a second pushing
 //! controller (the twin) built from the same configuration and fed, at every pushing tick, the
-//! input the runner's controller got (reconstructed from the runner's state); the wall time of
+//! input the runner's controller got (`Runner::pushing_input_this_step`); the wall time of
 //! the twin's `step` is the solve time. Each tick the two outputs are compared: with a
 //! deterministic solver they are equal (the same computation on the same input), so the timed
 //! computation is the one that drove the plant. With a solver that is not deterministic (OSQP
@@ -20,7 +20,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 use std::time::Instant;
 
-use attendant_control::balance::BalanceStatus;
 use attendant_control::pushing::{
     FormulationKind, PushingController, PushingControllerConfig, PushingControllerInput,
     PushingControllerOutput, PushingStatus, RobotPushParams, SolverKind,
@@ -354,7 +353,6 @@ pub struct Probe {
     runner: Runner,
     controller: PushingController,
     setup: ControllerSetup,
-    next_tick_s: f64,
 }
 
 impl Probe {
@@ -366,7 +364,6 @@ impl Probe {
             controller: setup.build()?,
             runner,
             setup,
-            next_tick_s: 0.0,
         })
     }
 
@@ -388,40 +385,14 @@ impl Probe {
     /// One simulation step of the closed loop; on a pushing tick, the twin controller steps on
     /// the same input, timed, and its output is compared with the runner's.
     pub fn step(&mut self) -> ProbeStep {
-        // what the runner's controller reads this step, taken before the runner changes it:
-        // the hands from the last low-level report, the frame heading from the setpoint
-        let rep = self.runner.last().2;
-        let hands_t_m = [
-            rep.impedance[0].ee_position_h_m,
-            rep.impedance[1].ee_position_h_m,
-        ];
-        // as runner.rs: a held (stale) or fallen balancer has no fresh lean to give
-        let com_lean_rad = matches!(
-            rep.balance.status,
-            BalanceStatus::Ok | BalanceStatus::LeanCommandClamped
-        )
-        .then_some(rep.balance.com_lean_rad);
-        let frame_yaw_rad = self.runner.setpoint_mut().balance.yaw_rad;
         if !self.runner.step() {
             return ProbeStep::Finished;
         }
-        let frame = self.runner.last().0;
-        let t = frame.time_s;
-        // the runner's schedule (runner.rs): a tick when t reaches the due time
-        if t + 1e-9 < self.next_tick_s {
+        // the exact input the runner's controller got this step, if it ran
+        let Some(&input) = self.runner.pushing_input_this_step() else {
             return ProbeStep::Stepped(None);
-        }
-        let dt = self.setup.dt_s();
-        self.next_tick_s = t + dt;
-        let input = PushingControllerInput {
-            time_s: t,
-            chair: frame.chair,
-            command: *self.runner.shaped_command(),
-            params: self.runner.parameters(),
-            hands_t_m: Some(hands_t_m),
-            frame_yaw_rad,
-            com_lean_rad,
         };
+        let dt = self.setup.dt_s();
         let start = Instant::now();
         let twin = self.controller.step(std::hint::black_box(&input), dt);
         let step_time_s = start.elapsed().as_secs_f64();

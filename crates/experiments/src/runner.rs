@@ -62,6 +62,8 @@ pub struct Runner {
     command_rate_hz: f64,
     pushing: Option<attendant_control::pushing::PushingController>,
     pushing_out: attendant_control::pushing::PushingControllerOutput,
+    /// The pushing controller's input, when it ran in the last step.
+    pushing_in: Option<attendant_control::pushing::PushingControllerInput>,
     params: attendant_model::wheelchair::InertialParameters,
     identification: Option<Identification>,
     arm_effective_mass_kg: f64,
@@ -335,6 +337,7 @@ impl Runner {
             command_rate_hz,
             pushing,
             pushing_out: Default::default(),
+            pushing_in: None,
             params,
             identification,
             arm_effective_mass_kg,
@@ -394,6 +397,14 @@ impl Runner {
         &self.pushing_out
     }
 
+    /// The input the pushing controller got, if it ran in the last step (for benchmarks and
+    /// the comparison harness: the exact input, not a reconstruction).
+    pub fn pushing_input_this_step(
+        &self,
+    ) -> Option<&attendant_control::pushing::PushingControllerInput> {
+        self.pushing_in.as_ref()
+    }
+
     /// The last shaped velocity command.
     pub fn shaped_command(&self) -> &ShapedCommand {
         &self.shaped
@@ -416,6 +427,7 @@ impl Runner {
         }
         let Ok(frame) = self.sim.read();
         let t = frame.time_s;
+        self.pushing_in = None;
         if let Some(id) = self.identification.as_mut() {
             for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
                 let input =
@@ -434,27 +446,26 @@ impl Runner {
                 }
             }
             if let Some(p) = self.pushing.as_mut() {
-                let out = p.step(
-                    &attendant_control::pushing::PushingControllerInput {
-                        time_s: t,
-                        chair: frame.chair,
-                        command: self.shaped,
-                        params: self.params,
-                        hands_t_m: Some([
-                            self.report.impedance[0].ee_position_h_m,
-                            self.report.impedance[1].ee_position_h_m,
-                        ]),
-                        frame_yaw_rad: self.setpoint.balance.yaw_rad,
-                        // a held (stale) or fallen balancer has no fresh lean to give
-                        com_lean_rad: matches!(
-                            self.report.balance.status,
-                            attendant_control::balance::BalanceStatus::Ok
-                                | attendant_control::balance::BalanceStatus::LeanCommandClamped
-                        )
-                        .then_some(self.report.balance.com_lean_rad),
-                    },
-                    dt,
-                );
+                let input = attendant_control::pushing::PushingControllerInput {
+                    time_s: t,
+                    chair: frame.chair,
+                    command: self.shaped,
+                    params: self.params,
+                    hands_t_m: Some([
+                        self.report.impedance[0].ee_position_h_m,
+                        self.report.impedance[1].ee_position_h_m,
+                    ]),
+                    frame_yaw_rad: self.setpoint.balance.yaw_rad,
+                    // a held (stale) or fallen balancer has no fresh lean to give
+                    com_lean_rad: matches!(
+                        self.report.balance.status,
+                        attendant_control::balance::BalanceStatus::Ok
+                            | attendant_control::balance::BalanceStatus::LeanCommandClamped
+                    )
+                    .then_some(self.report.balance.com_lean_rad),
+                };
+                let out = p.step(&input, dt);
+                self.pushing_in = Some(input);
                 self.setpoint.balance = out.balance;
                 for s in 0..2 {
                     self.setpoint.ee[s].position_h_m = out.ee[s].position_h_m;

@@ -116,8 +116,7 @@ fn regression_falls_found_by_the_suite() {
 
 /// Falls the 1000-seed suite found with perturbations (`ATTENDANT_SUITE_PERTURB=1`,
 /// 2026-12-13, with the lean dead-reckoned across IMU gaps: baseline 21 of 1000, constrained 6 of
-/// 1000, MPC 2 of 1000 (before dead reckoning; 26 and 8 for the others); no commanded limit
-/// exceeded).
+/// 1000, MPC 2 of 1000 (before it: 26, 8 and the same 2); no commanded limit exceeded).
 /// Known failing, hence ignored; `-- --ignored --nocapture` prints what each seed drew.
 #[test]
 #[ignore = "known falls found by the suite, not fixed yet"]

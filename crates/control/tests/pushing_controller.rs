@@ -251,3 +251,99 @@ fn asking_for_osqp_without_the_feature_is_a_config_error() {
     let err = result.err().map(|e| e.to_string()).unwrap_or_default();
     assert!(err.contains("osqp"), "{err}");
 }
+
+#[test]
+fn the_mpc_gives_a_bounded_lean_and_a_reason_on_bad_input() {
+    let (mut c, chair) = controller(FormulationKind::Mpc, SolverKind::Clarabel);
+    let t = c.config().tuning;
+    let beta_lim = c.config().steering.beta_limit_deg.to_radians();
+    let check = |o: &attendant_control::pushing::PushingControllerOutput| {
+        assert!(
+            o.balance.com_lean_rad[0].abs() <= t.lean_limit_rad + 1e-12,
+            "{o:?}"
+        );
+        assert!(
+            o.balance.com_lean_rad[1].abs() <= t.lateral_lean_limit_rad + 1e-12,
+            "{o:?}"
+        );
+        assert!(o.steering.beta_rad.is_finite() && o.steering.beta_rad.abs() <= beta_lim + 1e-12);
+        assert!(
+            o.ee.iter()
+                .all(|e| e.position_h_m.iter().all(|v| v.is_finite()))
+        );
+    };
+    let mut i = input(0.0, 0.0, &chair);
+    assert_eq!(c.step(&i, 0.01).status, PushingStatus::Ok);
+    // a NaN measured lean is ignored by the observer: the solve still runs
+    i = input(0.01, 0.05, &chair);
+    i.com_lean_rad = Some([f64::NAN, 0.0]);
+    let o = c.step(&i, 0.01);
+    assert_eq!(o.status, PushingStatus::Ok);
+    assert!(o.solve_status.usable());
+    check(&o);
+    // a NaN tracker value: stale, lean decays, no NaN out
+    i = input(0.02, f64::NAN, &chair);
+    let o = c.step(&i, 0.01);
+    assert_eq!(o.status, PushingStatus::TrackerStale);
+    check(&o);
+    // a command at the shaper's limits (0.45 m/s, −0.3 rad/s) from rest, for 2 s: every solve
+    // succeeds and every output is within the envelope
+    for k in 0..200 {
+        i = input(1.0 + 0.01 * k as f64, 0.0, &chair);
+        i.command.goal_v_m_s = 0.45;
+        i.command.goal_omega_rad_s = -0.3;
+        let o = c.step(&i, 0.01);
+        check(&o);
+        assert!(o.solve_status.usable(), "{o:?}");
+    }
+    // a command far beyond them (50 m/s, −20 rad/s; the shaper never sends one): the QP may
+    // run out of iterations, and then the controller falls back and says so — still bounded
+    let mut fallbacks = 0;
+    for k in 0..100 {
+        i = input(2.0 + 0.01 * k as f64, 0.0, &chair);
+        i.command.v_m_s = 50.0;
+        i.command.goal_v_m_s = 50.0;
+        i.command.omega_rad_s = -20.0;
+        i.command.goal_omega_rad_s = -20.0;
+        let o = c.step(&i, 0.01);
+        check(&o);
+        if o.status == PushingStatus::SolverFallback {
+            assert!(!o.solve_status.usable());
+            fallbacks += 1;
+        }
+    }
+    println!("absurd command: {fallbacks} of 100 ticks fell back");
+    // non-physical parameters: the last good ones are used
+    i = input(3.0, 0.1, &chair);
+    i.params.yaw_inertia_axle_kg_m2 = -1.0;
+    let o = c.step(&i, 0.01);
+    assert_eq!(o.status, PushingStatus::BadParameters);
+    check(&o);
+}
+
+#[test]
+fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
+    let text =
+        std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml")).expect("cfg");
+    let good: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    assert!(good.validate().is_ok());
+    let mut missing = good;
+    missing.mpc = None;
+    let e = missing.validate().expect_err("no [mpc]");
+    assert!(e.to_string().contains("mpc"), "{e}");
+    let mut bad = good;
+    if let Some(m) = bad.mpc.as_mut() {
+        m.lean_observer_gain = [1.5, 0.0];
+    }
+    let e = bad.validate().expect_err("gain > 1");
+    assert!(e.to_string().contains("lean_observer_gain"), "{e}");
+    let mut short = good;
+    if let Some(m) = short.mpc.as_mut() {
+        m.problem.horizon_steps = 1;
+    }
+    let e = short.validate().expect_err("N = 1");
+    assert!(e.to_string().contains("horizon_steps"), "{e}");
+    // an unknown key is refused
+    let typo = text.replace("horizon_steps", "horizon_stepz");
+    assert!(toml::from_str::<PushingControllerConfig>(&typo).is_err());
+}

@@ -519,3 +519,27 @@ fn osqp_agrees_with_clarabel_on_the_mpc() {
     );
     assert!(diff < 1e-4, "{diff}");
 }
+
+/// A tick of another length rebuilds P, the lean model and the constant rows in place: after a
+/// 20 ms tick and back, the QP equals a fresh formulation's (no stale coefficient survives).
+#[test]
+fn a_changed_tick_length_rebuilds_the_qp_in_place() {
+    let w = chair();
+    let mut mpc = Mpc::new(cfg(), mpc_cfg(12), steer(), 0.01).expect("mpc");
+    let mut inp = input(&w, 0.1, 0.05, [0.3, 0.1]);
+    inp.dt_s = 0.02;
+    mpc.update(&inp).expect("update");
+    let at_20ms = mpc.data().clone();
+    inp.dt_s = 0.01;
+    mpc.update(&inp).expect("update");
+    let mut fresh = Mpc::new(cfg(), mpc_cfg(12), steer(), 0.01).expect("mpc");
+    fresh.update(&inp).expect("update");
+    assert_eq!(
+        mpc.data(),
+        fresh.data(),
+        "in-place rebuild differs from a fresh build"
+    );
+    // and the 20 ms QP really was different (the test would otherwise prove nothing)
+    assert_ne!(at_20ms.p.nzval, fresh.data().p.nzval);
+    assert_ne!(at_20ms.a.nzval, fresh.data().a.nzval);
+}

@@ -346,12 +346,16 @@ impl QpSolver for ClarabelQp {
             return out;
         };
         use clarabel::solver::IPSolver;
-        // clarabel 0.11.1 compares its time limit with the sum of all its timers, and some of
-        // them run on across in-place solves: the "solve time" grew by ≈ 6e-5 s per 1000 solves
-        // and every solve hit the limit after minutes at 100 Hz (found by the benchmark
-        // harness, docs/benchmark.md). Fresh timers make the limit per solve again (regression
-        // test `clarabel_time_limit_does_not_accumulate_over_in_place_solves`).
-        s.timers = Some(clarabel::timers::Timers::default());
+        // clarabel 0.11.1 compares its time limit with the sum of its root timers, and resets
+        // only "solve" per call: "post-process" runs on across in-place solves (169 µs after
+        // 3000 solves of a 2-variable QP) and every solve hit the limit after minutes at 100 Hz
+        // (found by the benchmark harness, docs/benchmark.md); "setup" would count the one-off
+        // setup in every solve. Resetting those two keeps the limit per solve, allocation-free
+        // (regression test `clarabel_time_limit_does_not_accumulate_over_in_place_solves`).
+        if let Some(t) = s.timers.as_mut() {
+            t.reset_timer("post-process");
+            t.reset_timer("setup");
+        }
         s.solve();
         use clarabel::solver::SolverStatus as C;
         out.status = match s.solution.status {

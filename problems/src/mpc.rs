@@ -153,11 +153,6 @@ impl MpcConfig {
         positive("weights.slack_linear", w.slack_linear)?;
         positive("weights.slack_quadratic", w.slack_quadratic)
     }
-
-    /// Horizon length, s, for a controller tick `dt_s`.
-    pub fn horizon_s(&self, dt_s: f64) -> f64 {
-        dt_s + (self.horizon_steps - 1) as f64 * self.step_s
-    }
 }
 
 /// The steering limits (from the steering controller's configuration).
@@ -385,13 +380,6 @@ impl Mpc {
     /// The configuration.
     pub fn config(&self) -> &MpcConfig {
         &self.mpc
-    }
-
-    /// The robot's inertia as seen at the handles along the push by the moment balance about
-    /// the ball centre, `m_r l / r_z`, kg (the physical value of
-    /// [`MpcConfig::robot_added_mass_kg`]).
-    pub fn robot_inertia_at_handles_kg(&self) -> f64 {
-        self.cfg.robot_mass_kg * self.cfg.com_distance_m / self.cfg.handle_height_above_ball_m
     }
 
     /// The achieved-lean bound the arm-force limit implies per axis, `g F_max / k`, rad.
@@ -915,21 +903,6 @@ impl Mpc {
         }
     }
 
-    /// Remembers a solution as the next tick's linearization trajectory.
-    pub fn accept_plan(&mut self, z: &[f64]) {
-        if z.len() == self.plan.len() && z.iter().all(|v| v.is_finite()) {
-            self.plan.copy_from_slice(z);
-            self.have_plan = true;
-        } else {
-            self.have_plan = false;
-        }
-    }
-
-    /// Forgets the plan (after a failed solve the next tick linearizes about the present).
-    pub fn reset_plan(&mut self) {
-        self.have_plan = false;
-    }
-
     /// The planned trajectory of a solution: per state stage k = 1 … N, `(t_k, x_k)`.
     pub fn planned_state(&self, z: &[f64], k: usize) -> [f64; 6] {
         let mut x = [0.0; 6];
@@ -970,11 +943,18 @@ impl PushingFormulation for Mpc {
             beta_rad: Some(z[2]),
         }
     }
+    /// Remembers the solution as the next tick's linearization trajectory.
     fn accept(&mut self, z: &[f64]) {
-        self.accept_plan(z);
+        if z.len() == self.plan.len() && z.iter().all(|v| v.is_finite()) {
+            self.plan.copy_from_slice(z);
+            self.have_plan = true;
+        } else {
+            self.have_plan = false;
+        }
     }
+    /// Forgets the plan: after a failed solve the next tick linearizes about the present.
     fn reject(&mut self) {
-        self.reset_plan();
+        self.have_plan = false;
     }
 }
 

@@ -266,37 +266,18 @@ pub struct ControllerSetup {
 }
 
 impl ControllerSetup {
-    /// The setup of the scenario's pushing controller, with the runner's grasping posture and
-    /// initial parameters (the same computation as [`Runner::new`]).
+    /// The setup of the scenario's pushing controller: the runner's robot numbers (grasping
+    /// posture) and initial parameters.
     pub fn of(sc: &Scenario, runner: &Runner) -> Result<Self, CompareError> {
         let not_pushing = || CompareError::NotPushing {
             scenario: sc.file.name.clone(),
         };
         let config = sc.pushing.ok_or_else(not_pushing)?;
         let chair = sc.wheelchair.as_ref().ok_or_else(not_pushing)?;
-        let posture = runner.sim().initial_arm_q_rad();
-        let mut q_full = vec![0.0; sc.robot.full.nv()];
-        for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
-            for (j, name) in side.joint_names().iter().enumerate() {
-                if let Some(i) = sc.robot.full.joint_index(name) {
-                    q_full[i] = posture[s][j];
-                }
-            }
-        }
-        let above = sc
-            .robot
-            .above_ball_mass_properties(&q_full)
-            .map_err(ScenarioError::from)?;
-        let k = sc.lowlevel.impedance.stiffness_n_per_m;
+        let robot = runner.pushing_robot().ok_or_else(not_pushing)?;
         Ok(Self {
             config,
-            robot: RobotPushParams {
-                mass_kg: above.mass_kg,
-                com_distance_m: above.com_m.norm(),
-                ball_radius_m: sc.robot.ball.radius_m,
-                gravity_m_s2: sc.robot.config.gravity_m_s2,
-                impedance_stiffness_n_per_m: [k[0], k[1]],
-            },
+            robot,
             geometry: chair.config().geometry,
             initial_params: runner.parameters(),
         })

@@ -61,6 +61,8 @@ pub struct Runner {
     /// Command/pushing tick rate (Hz): the pushing config's `rate_hz`, else [`COMMAND_RATE_HZ`].
     command_rate_hz: f64,
     pushing: Option<attendant_control::pushing::PushingController>,
+    /// The robot's numbers the pushing controller was built with (grasping posture).
+    pushing_robot: Option<attendant_control::pushing::RobotPushParams>,
     pushing_out: attendant_control::pushing::PushingControllerOutput,
     /// The pushing controller's input, when it ran in the last step.
     pushing_in: Option<attendant_control::pushing::PushingControllerInput>,
@@ -289,9 +291,13 @@ impl Runner {
                     chair.config().geometry,
                     params,
                 )?;
-                (Some(ctl), params)
+                (Some((ctl, robot)), params)
             }
             _ => (None, PAPER_PHI0),
+        };
+        let (pushing, pushing_robot) = match pushing {
+            Some((ctl, robot)) => (Some(ctl), Some(robot)),
+            None => (None, None),
         };
         let source = match &sc.file.command {
             Some(p) => Some(
@@ -336,6 +342,7 @@ impl Runner {
             next_command_s: 0.0,
             command_rate_hz,
             pushing,
+            pushing_robot,
             pushing_out: Default::default(),
             pushing_in: None,
             params,
@@ -395,6 +402,12 @@ impl Runner {
     /// The pushing controller's last output (default if there is none).
     pub fn pushing_output(&self) -> &attendant_control::pushing::PushingControllerOutput {
         &self.pushing_out
+    }
+
+    /// The robot's numbers the pushing controller was built with (mass above the ball and CoM
+    /// distance in the grasping posture, ball radius, gravity, arm stiffness), if it has one.
+    pub fn pushing_robot(&self) -> Option<attendant_control::pushing::RobotPushParams> {
+        self.pushing_robot
     }
 
     /// The input the pushing controller got, if it ran in the last step (for benchmarks and

@@ -9,11 +9,10 @@
 use std::hint::black_box;
 use std::path::Path;
 
+use attendant_control::pushing::PushingControllerConfig;
 use attendant_model::wheelchair::{WheelchairConfig, WheelchairModel, WheelchairSpeed};
-use attendant_problems::mpc::{
-    LeanResponse, Mpc, MpcConfig, MpcWeights, PredictionState, SteeringLimits,
-};
-use attendant_problems::pushing::{PushingConfig, PushingFormulation, PushingInput, PushingTuning};
+use attendant_problems::mpc::{Mpc, MpcConfig, PredictionState, SteeringLimits};
+use attendant_problems::pushing::{PushingConfig, PushingFormulation, PushingInput};
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, SMatrix};
 
@@ -29,49 +28,25 @@ fn stages(n: usize) -> Vec<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)> {
         9.81,
     )
     .expect("model");
+    // the shipped MPC configuration, on the robot numbers of the other benches
+    let text =
+        std::fs::read_to_string(root.join("config/controller/pushing_mpc.toml")).expect("cfg");
+    let shipped: PushingControllerConfig = toml::from_str(&text).expect("parse");
     let cfg = PushingConfig {
         robot_mass_kg: 64.86,
         com_distance_m: 0.7025,
         handle_height_above_ball_m: 0.809,
         gravity_m_s2: 9.81,
         impedance_stiffness_n_per_m: [600.0, 600.0],
-        tuning: PushingTuning {
-            wrench_weight: [1.0, 10.0],
-            lean_weight: [10.0, 10.0],
-            accel_weight: [1e4, 1e3],
-            lean_change_weight: [0.0, 0.0],
-            lean_limit_rad: 0.12,
-            lateral_lean_limit_rad: 0.008,
-            lean_rate_limit_rad_s: 0.5,
-            accel_limit_m_s2: 0.35,
-            yaw_accel_limit_rad_s2: 0.6,
-            arm_force_limit_n: 80.0,
-            workspace_margin_m: 0.12,
-        },
+        tuning: shipped.tuning,
     };
     let mc = MpcConfig {
         horizon_steps: n,
-        step_s: 0.075,
-        lean_response: LeanResponse {
-            natural_frequency_rad_s: 15.96,
-            damping_ratio: 0.36,
-            gain: 1.28,
-        },
-        weights: MpcWeights {
-            velocity: [300.0; 2],
-            lean: [1e4; 2],
-            lean_rate: [100.0; 2],
-            steering_rate: 10.0,
-            accel: [10.0; 2],
-            jerk: [0.1; 2],
-            slack_linear: 1e5,
-            slack_quadratic: 1e4,
-        },
-        robot_added_mass_kg: 0.0,
+        ..shipped.mpc.expect("[mpc]").problem
     };
     let steer = SteeringLimits {
-        beta_limit_rad: 35f64.to_radians(),
-        beta_rate_limit_rad_s: 0.1,
+        beta_limit_rad: shipped.steering.beta_limit_deg.to_radians(),
+        beta_rate_limit_rad_s: shipped.steering.beta_rate_limit_rad_s,
     };
     let mut mpc = Mpc::new(cfg, mc, steer, 0.01).expect("mpc");
     let g = chair.config().geometry;

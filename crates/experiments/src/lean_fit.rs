@@ -58,64 +58,65 @@ pub struct LeanFit {
     pub rms_signal_rad: f64,
 }
 
-/// Simulates the model (unit gain) over the record's axis; returns the output.
-fn simulate(resp: &LeanResponse, dt_s: f64, cmd: &[f64], y0: f64, out: &mut Vec<f64>) {
+/// One axis of a record as deviations from the initial achieved lean (the model starts at rest
+/// there, so the gain scales only the response): `(command − y0, achieved − y0)`.
+fn deviations(rec: &LeanRecord, axis: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+    let n = rec.command_rad.len().min(rec.achieved_rad.len());
+    if n == 0 || axis > 1 {
+        return None;
+    }
+    let y0 = rec.achieved_rad[0][axis];
+    Some((
+        rec.command_rad[..n].iter().map(|c| c[axis] - y0).collect(),
+        rec.achieved_rad[..n].iter().map(|c| c[axis] - y0).collect(),
+    ))
+}
+
+/// The unit-gain response of `(ω_n, ζ)` to `cmd`, from rest, into `out`.
+fn unit_response(w: f64, z: f64, dt_s: f64, cmd: &[f64], out: &mut Vec<f64>) {
+    let resp = LeanResponse {
+        natural_frequency_rad_s: w,
+        damping_ratio: z,
+        gain: 1.0,
+    };
     let (ad, bd) = resp.discretize(dt_s);
     out.clear();
-    let mut x = nalgebra::Vector2::new(y0, 0.0);
+    let mut x = nalgebra::Vector2::zeros();
     for &u in cmd {
         out.push(x[0]);
         x = ad * x + bd * u;
     }
 }
 
-/// Output error of `(ω_n, ζ)` with its best gain, and that gain. The initial lean is removed
-/// from both signals (the model starts at rest there) so that the gain scales only the response.
-fn evaluate(
-    w: f64,
-    z: f64,
-    dt_s: f64,
-    cmd: &[f64],
-    achieved: &[f64],
-    buf: &mut Vec<f64>,
-) -> (f64, f64) {
-    let resp = LeanResponse {
-        natural_frequency_rad_s: w,
-        damping_ratio: z,
-        gain: 1.0,
-    };
-    let y0 = achieved[0];
-    // response to the command about the initial equilibrium: u − y0 drives the deviation
-    let shifted: Vec<f64> = cmd.iter().map(|u| u - y0).collect();
-    simulate(&resp, dt_s, &shifted, 0.0, buf);
-    let (mut num, mut den) = (0.0, 0.0);
-    for (m, a) in buf.iter().zip(achieved) {
-        num += m * (a - y0);
-        den += m * m;
-    }
-    let g = if den > 0.0 { num / den } else { 1.0 };
-    let sse: f64 = buf
+/// Sum of squared errors of `g × response` against `achieved`.
+fn sse(response: &[f64], achieved: &[f64], g: f64) -> f64 {
+    response
         .iter()
         .zip(achieved)
-        .map(|(m, a)| (g * m - (a - y0)).powi(2))
-        .sum();
-    (sse, g)
+        .map(|(m, a)| (g * m - a).powi(2))
+        .sum()
 }
 
 /// Fits the model to one axis (`axis` 0 = x, 1 = y) of a record.
 pub fn fit(rec: &LeanRecord, axis: usize) -> Option<LeanFit> {
-    let n = rec.command_rad.len().min(rec.achieved_rad.len());
-    if n < 20 || axis > 1 {
+    let (cmd, ach) = deviations(rec, axis)?;
+    let n = cmd.len();
+    if n < 20 {
         return None;
     }
-    let cmd: Vec<f64> = rec.command_rad[..n].iter().map(|c| c[axis]).collect();
-    let ach: Vec<f64> = rec.achieved_rad[..n].iter().map(|c| c[axis]).collect();
     let mut buf = Vec::with_capacity(n);
     let mut best = (f64::INFINITY, 0.0, 0.0, 1.0);
     let mut search = |ws: &[f64], zs: &[f64], best: &mut (f64, f64, f64, f64)| {
         for &w in ws {
             for &z in zs {
-                let (e, g) = evaluate(w, z, rec.dt_s, &cmd, &ach, &mut buf);
+                unit_response(w, z, rec.dt_s, &cmd, &mut buf);
+                // the gain enters the output linearly: its least-squares value
+                let (num, den) = buf
+                    .iter()
+                    .zip(&ach)
+                    .fold((0.0, 0.0), |(n, d), (m, a)| (n + m * a, d + m * m));
+                let g = if den > 0.0 { num / den } else { 1.0 };
+                let e = sse(&buf, &ach, g);
                 if e < best.0 {
                     *best = (e, w, z, g);
                 }
@@ -135,7 +136,7 @@ pub fn fit(rec: &LeanRecord, axis: usize) -> Option<LeanFit> {
         .filter(|z| *z > 0.0)
         .collect();
     search(&fine_w, &fine_z, &mut best);
-    let (sse, w, z, g) = best;
+    let (e, w, z, g) = best;
     let mean = ach.iter().sum::<f64>() / n as f64;
     let var = ach.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64;
     Some(LeanFit {
@@ -144,26 +145,21 @@ pub fn fit(rec: &LeanRecord, axis: usize) -> Option<LeanFit> {
             damping_ratio: z,
             gain: g,
         },
-        rms_error_rad: (sse / n as f64).sqrt(),
+        rms_error_rad: (e / n as f64).sqrt(),
         rms_signal_rad: var.sqrt(),
     })
 }
 
 /// RMS output error of a given model on one axis of a record (hold-out validation).
 pub fn validate(rec: &LeanRecord, axis: usize, resp: &LeanResponse) -> Option<f64> {
-    let n = rec.command_rad.len().min(rec.achieved_rad.len());
-    if n == 0 || axis > 1 {
-        return None;
-    }
-    let y0 = rec.achieved_rad[0][axis];
-    let cmd: Vec<f64> = rec.command_rad[..n].iter().map(|c| c[axis] - y0).collect();
-    let mut buf = Vec::with_capacity(n);
-    let unit = LeanResponse { gain: 1.0, ..*resp };
-    simulate(&unit, rec.dt_s, &cmd, 0.0, &mut buf);
-    let sse: f64 = buf
-        .iter()
-        .zip(&rec.achieved_rad[..n])
-        .map(|(m, a)| (resp.gain * m - (a[axis] - y0)).powi(2))
-        .sum();
-    Some((sse / n as f64).sqrt())
+    let (cmd, ach) = deviations(rec, axis)?;
+    let mut buf = Vec::with_capacity(cmd.len());
+    unit_response(
+        resp.natural_frequency_rad_s,
+        resp.damping_ratio,
+        rec.dt_s,
+        &cmd,
+        &mut buf,
+    );
+    Some((sse(&buf, &ach, resp.gain) / cmd.len() as f64).sqrt())
 }

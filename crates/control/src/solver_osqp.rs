@@ -118,7 +118,7 @@ impl OsqpQp {
             .warm_start(true)
             // a fixed rho-update interval: OSQP's automatic one is a fraction of the measured
             // setup time, which made two runs of the same inputs differ (found by the
-            // benchmark harness's twin check; regression test in qp_osqp.rs)
+            // benchmark harness's twin check; determinism check in tests/mpc_formulation.rs)
             .adaptive_rho_interval(Some(25))
     }
 

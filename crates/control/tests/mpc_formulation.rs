@@ -543,3 +543,33 @@ fn a_changed_tick_length_rebuilds_the_qp_in_place() {
     assert_ne!(at_20ms.p.nzval, fresh.data().p.nzval);
     assert_ne!(at_20ms.a.nzval, fresh.data().a.nzval);
 }
+
+/// Determinism of OSQP on the MPC: two solvers updated in place through the same 30 problems
+/// agree bit for bit. The harness found OSQP runs not replayable (its automatic rho-update
+/// interval comes from measured time; fixed by setting the interval). This check does not
+/// reproduce that bug without the fix — it passed 3 of 3 runs either way — so it guards the
+/// property, not the cause; the harness's twin comparison is what caught it.
+#[cfg(feature = "osqp")]
+#[test]
+fn two_osqp_solvers_fed_the_same_mpc_problems_agree_bit_for_bit() {
+    use attendant_control::solver_osqp::{OsqpConfig, OsqpQp};
+    let w = chair();
+    let mut mpc = Mpc::new(cfg(), mpc_cfg(20), steer(), 0.01).expect("mpc");
+    let osqp = || {
+        OsqpQp::new(OsqpConfig {
+            max_iter: 4000,
+            time_limit_s: 10.0,
+            tolerance: 1e-7,
+            polish: false,
+        })
+        .expect("osqp")
+    };
+    let (mut a, mut b) = (osqp(), osqp());
+    for k in 0..30 {
+        mpc.update(&input(&w, 0.01 * k as f64, 0.05, [0.3, 0.15]))
+            .expect("update");
+        let (ra, rb) = (a.solve(mpc.data()), b.solve(mpc.data()));
+        assert_eq!(ra.iterations, rb.iterations, "tick {k}");
+        assert_eq!(a.solution(), b.solution(), "tick {k}");
+    }
+}

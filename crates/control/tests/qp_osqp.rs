@@ -122,20 +122,3 @@ fn invalid_settings_are_a_setup_error() {
         assert!(OsqpQp::new(cfg).is_err(), "{cfg:?}");
     }
 }
-
-/// Regression: OSQP's automatic rho-update interval is a fraction of the measured setup time, so
-/// two solvers fed the same data could take different iterates. With the interval fixed, two
-/// solvers updated in place through the same 200 problems give bit-identical solutions.
-#[test]
-fn two_osqp_solvers_fed_the_same_data_agree_bit_for_bit() {
-    let mut qp = problem("box_active");
-    let mut a = OsqpQp::new(unhurried()).expect("solver");
-    let mut b = OsqpQp::new(unhurried()).expect("solver");
-    for k in 0..200 {
-        qp.q[0] = -2.0 - 0.01 * (k % 37) as f64;
-        qp.b[0] = 0.5 + 0.003 * (k % 11) as f64;
-        let (ra, rb) = (a.solve(&qp), b.solve(&qp));
-        assert_eq!(ra.iterations, rb.iterations, "k {k}");
-        assert_eq!(a.solution(), b.solution(), "k {k}");
-    }
-}

@@ -371,9 +371,11 @@ fn check_achieved(
     let lean = runner.sim().plant().com_lean_rad(&st);
     let l = lean[0].abs().max(lean[1].abs());
     out.worst_achieved_lean_ratio = out.worst_achieved_lean_ratio.max(l / t.lean_limit_rad);
-    let v = &mut out.achieved_violations;
     if l > t.lean_limit_rad + tol.achieved_lean_rad {
-        push_capped(v, format!("achieved lean {l:.4} rad at {time:.3} s"));
+        push_capped(
+            &mut out.achieved_violations,
+            format!("achieved lean {l:.4} rad at {time:.3} s"),
+        );
     }
     if let Some((t0, prev)) = *last {
         let dt = time - t0;

@@ -152,6 +152,7 @@ fn identification(c: &mut Criterion) {
     let mut wrench = WrenchEstimator::new(
         WrenchEstimatorConfig {
             window_samples: 10,
+            base_acceleration_compensation: true,
             ..Default::default()
         },
         &robot,
@@ -164,7 +165,8 @@ fn identification(c: &mut Criterion) {
     frame.imu.valid = true;
     frame.arms.value.q_rad = [posture; 2];
     frame.arms.value.tau_n_m = [[1.0, 20.0, 0.5, 8.0, 0.1, 1.0, 0.0]; 2];
-    let input = WrenchInput::from_sensor_frame(&frame, Side::Left);
+    frame.ball.valid = true;
+    let input = WrenchInput::from_sensor_frame(&frame, Side::Left, robot.ball.radius_m);
     c.bench_function("wrench_estimator_step_one_arm", |b| {
         b.iter(|| black_box(wrench.step(black_box(&input), 0.001)))
     });

@@ -266,13 +266,10 @@ impl Balancer {
         let lean = [imu.lean_x_rad, imu.lean_y_rad];
         let lean_rate = [imu.lean_x_rate_rad_s, imu.lean_y_rate_rad_s];
         let ball_rate = [ball.ball_rel_x_rate_rad_s, ball.ball_rel_y_rate_rad_s];
-        let v = [
-            c.ball_radius_m * (ball_rate[0] + lean_rate[0]),
-            c.ball_radius_m * (ball_rate[1] + lean_rate[1]),
-        ];
+        let v = ball.ball_velocity_h_m_s(&imu, c.ball_radius_m);
         // odometry in {I}, and the station-keeping reference moving with the commanded velocity
         let (sy, cy) = imu.yaw_rad.sin_cos();
-        let v_i = [cy * v[0] - sy * v[1], sy * v[0] + cy * v[1]];
+        let v_i = ball.ball_velocity_i_m_s(&imu, c.ball_radius_m);
         let vc_i = [
             cy * cmd.ball_velocity_m_s[0] - sy * cmd.ball_velocity_m_s[1],
             sy * cmd.ball_velocity_m_s[0] + cy * cmd.ball_velocity_m_s[1],

@@ -13,6 +13,12 @@
 //! `λ_max (1 − (s_min/ε)²)` when the smallest singular value `s_min` of `J_a` falls below `ε`.
 //! `[M q̈]_a` is optional (default off: quasi-static, `q̈ = 0`); when on, q̈ of all ten joints
 //! (body and arm) comes from differentiating q̇ through a first-order low-pass.
+//! The model is rooted at the ball centre, which accelerates with the robot: with
+//! `base_acceleration_compensation` the ball-centre acceleration `a_O` (differentiated from the
+//! ball odometry through the same kind of low-pass) enters the bias forces as a base
+//! acceleration, `h(q, q̇; a_O − g)`. Without it the arms' own inertia (≈ 9 kg at the hands in
+//! the pushing posture) is read as a handle force `−m_arm a_O`, and an identified wheelchair
+//! mass is biased by that much (`docs/estimation.md` §1).
 //! `F` is the force exerted ON the end effector by the environment (the handle); the force the
 //! robot applies to the wheelchair is `−F`.
 
@@ -44,6 +50,14 @@ pub struct WrenchEstimatorConfig {
     pub acceleration_compensation: bool,
     /// Cut-off of the first-order low-pass on the differentiated q̇, Hz. Default 10.
     pub acceleration_cutoff_hz: f64,
+    /// Include the ball centre's acceleration (differentiated from
+    /// [`WrenchInput::ball_velocity_o_m_s`]) as a base acceleration of the arm model. Default
+    /// false (the paper's quasi-static estimator).
+    pub base_acceleration_compensation: bool,
+    /// Cut-off of the first-order low-pass on the differentiated ball velocity, Hz (typically
+    /// 2–10: the chair's accelerations are below 2 Hz, odometry noise is amplified by 2π f_c / h).
+    /// Default 5.
+    pub base_acceleration_cutoff_hz: f64,
     /// ε: below this smallest singular value of J_a the damping turns on, m. Default 0.05.
     pub singular_value_threshold_m: f64,
     /// λ_max: damping at an exact singularity, m². Default 0.0025 (= ε²).
@@ -59,6 +73,8 @@ impl Default for WrenchEstimatorConfig {
             window_samples: 20,
             acceleration_compensation: false,
             acceleration_cutoff_hz: 10.0,
+            base_acceleration_compensation: false,
+            base_acceleration_cutoff_hz: 5.0,
             singular_value_threshold_m: 0.05,
             max_damping_m2: 0.0025,
             max_force_n: 500.0,
@@ -79,6 +95,10 @@ impl WrenchEstimatorConfig {
             ));
         }
         positive("acceleration_cutoff_hz", self.acceleration_cutoff_hz)?;
+        positive(
+            "base_acceleration_cutoff_hz",
+            self.base_acceleration_cutoff_hz,
+        )?;
         non_negative(
             "singular_value_threshold_m",
             self.singular_value_threshold_m,
@@ -131,11 +151,19 @@ pub struct WrenchInput {
     pub tau_measured_n_m: [f64; ARM_JOINTS],
     /// False if the sample was dropped or is stale.
     pub valid: bool,
+    /// Ball-centre velocity in {I} axes (= the axes of {O}), m/s; used only with
+    /// `base_acceleration_compensation`.
+    pub ball_velocity_o_m_s: [f64; 2],
+    /// False if the ball velocity is stale (a dropped encoder or IMU sample): the last base
+    /// acceleration is held and the differentiator restarts.
+    pub ball_velocity_valid: bool,
 }
 
 impl WrenchInput {
-    /// The input of arm `side` from a sensor frame (valid iff both the IMU and the arm samples are).
-    pub fn from_sensor_frame(frame: &SensorFrame, side: Side) -> Self {
+    /// The input of arm `side` from a sensor frame (valid iff both the IMU and the arm samples
+    /// are); the ball velocity from the encoders and the IMU for a ball of radius
+    /// `ball_radius_m` ([`attendant_interface::BallEncoders::ball_velocity_i_m_s`]).
+    pub fn from_sensor_frame(frame: &SensorFrame, side: Side, ball_radius_m: f64) -> Self {
         let k = match side {
             Side::Left => 0,
             Side::Right => 1,
@@ -147,6 +175,11 @@ impl WrenchInput {
             qd_rad_s: frame.arms.value.qd_rad_s[k],
             tau_measured_n_m: frame.arms.value.tau_n_m[k],
             valid: imu.valid && frame.arms.valid,
+            ball_velocity_o_m_s: frame
+                .ball
+                .value
+                .ball_velocity_i_m_s(&imu.value, ball_radius_m),
+            ball_velocity_valid: imu.valid && frame.ball.valid,
         }
     }
 
@@ -223,6 +256,9 @@ pub struct WrenchEstimator {
     prev_v: [f64; ARM_MODEL_DOF],
     accel: [f64; ARM_MODEL_DOF],
     have_prev_v: bool,
+    prev_ball_v: [f64; 2],
+    ball_accel: [f64; 2],
+    have_prev_ball_v: bool,
     avg_o: MovingAverage3,
     avg_h: MovingAverage3,
     last: WrenchOutput,
@@ -252,6 +288,9 @@ impl WrenchEstimator {
             prev_v: [0.0; ARM_MODEL_DOF],
             accel: [0.0; ARM_MODEL_DOF],
             have_prev_v: false,
+            prev_ball_v: [0.0; 2],
+            ball_accel: [0.0; 2],
+            have_prev_ball_v: false,
             avg_o: MovingAverage3::new(cfg.window_samples),
             avg_h: MovingAverage3::new(cfg.window_samples),
             last: WrenchOutput {
@@ -283,6 +322,8 @@ impl WrenchEstimator {
         self.avg_h.clear();
         self.have_prev_v = false;
         self.accel = [0.0; ARM_MODEL_DOF];
+        self.have_prev_ball_v = false;
+        self.ball_accel = [0.0; 2];
         self.have_estimate = false;
         self.last = WrenchOutput {
             status: WrenchStatus::NoValidInputYet,
@@ -319,11 +360,18 @@ impl WrenchEstimator {
         if self.cfg.acceleration_compensation {
             self.differentiate(dt_s);
         }
-        let Ok(()) =
-            self.chain
-                .model
-                .bias_forces(&mut self.chain.data, &self.chain.q, &self.chain.v)
-        else {
+        let base_acceleration = if self.cfg.base_acceleration_compensation {
+            self.differentiate_ball(input, dt_s);
+            Vector3::new(self.ball_accel[0], self.ball_accel[1], 0.0)
+        } else {
+            Vector3::zeros()
+        };
+        let Ok(()) = self.chain.model.bias_forces_on_accelerating_base(
+            &mut self.chain.data,
+            &self.chain.q,
+            &self.chain.v,
+            &base_acceleration,
+        ) else {
             return self.held(WrenchStatus::EstimateOutOfRange);
         };
         // r = [M q̈]_a + h_a − τ_m
@@ -399,6 +447,35 @@ impl WrenchEstimator {
             &input.q_rad,
             &input.qd_rad_s,
         );
+    }
+
+    /// a_O ← a_O + α((v_k − v_{k−1})/dt − a_O), α = dt/(τ + dt), τ = 1/(2π f_c), on the ball
+    /// velocity; a stale or non-finite velocity holds a_O and restarts the differencing.
+    fn differentiate_ball(&mut self, input: &WrenchInput, dt_s: f64) {
+        let v = input.ball_velocity_o_m_s;
+        if !(input.ball_velocity_valid && v.iter().all(|x| x.is_finite())) {
+            self.have_prev_ball_v = false;
+            return;
+        }
+        if self.have_prev_ball_v {
+            let tau = 1.0 / (std::f64::consts::TAU * self.cfg.base_acceleration_cutoff_hz);
+            let alpha = dt_s / (tau + dt_s);
+            for (k, a) in self.ball_accel.iter_mut().enumerate() {
+                let raw = (v[k] - self.prev_ball_v[k]) / dt_s;
+                *a += alpha * (raw - *a);
+                if !a.is_finite() {
+                    *a = 0.0;
+                }
+            }
+        }
+        self.prev_ball_v = v;
+        self.have_prev_ball_v = true;
+    }
+
+    /// The ball-centre acceleration the estimator uses, {O} axes, m/s² (zero unless
+    /// `base_acceleration_compensation`).
+    pub fn ball_acceleration_o_m_s2(&self) -> [f64; 2] {
+        self.ball_accel
     }
 
     /// q̈ ← q̈ + α((q̇_k − q̇_{k−1})/dt − q̈), α = dt/(τ + dt), τ = 1/(2π f_c) (model order).

@@ -8,7 +8,7 @@ mod support;
 use attendant_estimation::{
     BodyMotion, WrenchEstimator, WrenchEstimatorConfig, WrenchInput, WrenchStatus,
 };
-use attendant_interface::{ArmReadings, ImuReading, Sample, SensorFrame};
+use attendant_interface::{ArmReadings, BallEncoders, ImuReading, Sample, SensorFrame};
 use attendant_model::multibody::{MultibodyData, MultibodyModel};
 use attendant_model::robot::{BODY_JOINTS, RobotDescription, Side};
 use nalgebra::{Matrix6xX, Vector3};
@@ -98,6 +98,7 @@ fn input(m: &Motion, tau: [f64; 7]) -> WrenchInput {
         qd_rad_s: std::array::from_fn(|k| m.qd[3 + k]),
         tau_measured_n_m: tau,
         valid: true,
+        ..Default::default()
     }
 }
 
@@ -350,9 +351,164 @@ fn input_from_a_sensor_frame() {
         },
         ..Default::default()
     };
-    let right = WrenchInput::from_sensor_frame(&frame, Side::Right);
+    let right = WrenchInput::from_sensor_frame(&frame, Side::Right, 0.1);
     assert!(right.valid && right.q_rad[0] == 2.0 && right.tau_measured_n_m[6] == 6.0);
     assert!(right.body.yaw_rad == 0.5 && right.body.lean_x_rate_rad_s == 0.1);
+    // no ball sample in this frame: the ball velocity is stale
+    assert!(!right.ball_velocity_valid);
+    frame.ball = Sample {
+        value: BallEncoders {
+            ball_rel_x_rate_rad_s: 2.0,
+            ball_rel_y_rate_rad_s: -1.0,
+            ..Default::default()
+        },
+        stamp_s: 0.0,
+        valid: true,
+    };
+    let right = WrenchInput::from_sensor_frame(&frame, Side::Right, 0.1);
+    assert!(right.ball_velocity_valid);
+    // {H}: r (ψ̇ + φ̇) = 0.1 (2.0 + 0.1) = 0.21 along x_H, 0.1 (−1.0 + 0) = −0.1 along y_H;
+    // rotated by the yaw 0.5 into {I}
+    let (s, c) = 0.5f64.sin_cos();
+    let expect = [c * 0.21 + s * 0.1, s * 0.21 - c * 0.1];
+    for k in 0..2 {
+        assert!((right.ball_velocity_o_m_s[k] - expect[k]).abs() < 1e-15);
+    }
     frame.imu.valid = false;
-    assert!(!WrenchInput::from_sensor_frame(&frame, Side::Left).valid);
+    let left = WrenchInput::from_sensor_frame(&frame, Side::Left, 0.1);
+    assert!(!left.valid && !left.ball_velocity_valid);
+}
+
+/// Independent formulation of a translating ball: the simulator's rolling tree (ball x, y
+/// prismatic joints under the body, 19 DoF, `attendant_sim::plant`) gives the torque sensors'
+/// reading for a constant ball acceleration, body and arm accelerations and a known force; the
+/// estimator's 10-DoF model rooted at the ball centre must recover the force once it is told
+/// the ball velocity (base acceleration compensation) and the joint rates.
+#[test]
+fn accelerating_ball_is_recovered_with_base_acceleration_compensation() {
+    use attendant_sim::plant::{Plant, PlantConfig};
+    let robot = robot();
+    let plant = Plant::new(&robot, None, PlantConfig::default()).expect("plant");
+    let full = plant.model();
+    let ix = plant.index();
+    let mut data = full.data();
+    let mut jac = Matrix6xX::zeros(full.nv());
+    for side in Side::BOTH {
+        let s = match side {
+            Side::Left => 0,
+            Side::Right => 1,
+        };
+        let ee = full.frame_index(&side.ee_frame()).expect("ee");
+        let cfg = |base: bool| WrenchEstimatorConfig {
+            acceleration_compensation: true,
+            acceleration_cutoff_hz: 20.0,
+            base_acceleration_compensation: base,
+            base_acceleration_cutoff_hz: 20.0,
+            ..Default::default()
+        };
+        let mut est = WrenchEstimator::new(cfg(true), &robot, side, &POSTURE).expect("est");
+        let mut no_base = WrenchEstimator::new(cfg(false), &robot, side, &POSTURE).expect("est");
+        // body then arm order, as `Motion`; the other arm rests at POSTURE
+        let m0 = static_motion(0.4);
+        let qd0 = [0.1, 0.05, -0.05, 0.2, -0.1, 0.15, 0.25, -0.2, 0.3, -0.1];
+        let qdd = [0.3, 0.4, -0.3, 0.8, -0.6, 0.7, 1.0, -0.9, 1.1, -0.5];
+        let ball_v0 = [0.15, -0.05];
+        let ball_a = [0.6, -0.4];
+        let f = Vector3::new(-25.0, 10.0, 30.0);
+        let dt = 1e-3;
+        let mut last = (0.0, 0.0);
+        for k in 0..500 {
+            let t = k as f64 * dt;
+            let q: [f64; 10] = std::array::from_fn(|i| m0.q[i] + qd0[i] * t + 0.5 * qdd[i] * t * t);
+            let qd: [f64; 10] = std::array::from_fn(|i| qd0[i] + qdd[i] * t);
+            let bv = [ball_v0[0] + ball_a[0] * t, ball_v0[1] + ball_a[1] * t];
+            let (mut fq, mut fv, mut fa) = (
+                vec![0.0; full.nv()],
+                vec![0.0; full.nv()],
+                vec![0.0; full.nv()],
+            );
+            fq[ix.ball_x] = ball_v0[0] * t + 0.5 * ball_a[0] * t * t;
+            fq[ix.ball_y] = ball_v0[1] * t + 0.5 * ball_a[1] * t * t;
+            fv[ix.ball_x] = bv[0];
+            fv[ix.ball_y] = bv[1];
+            fa[ix.ball_x] = ball_a[0];
+            fa[ix.ball_y] = ball_a[1];
+            for (k, j) in [ix.yaw, ix.lean_x, ix.lean_y].into_iter().enumerate() {
+                fq[j] = q[k];
+                fv[j] = qd[k];
+                fa[j] = qdd[k];
+            }
+            for j in 0..7 {
+                fq[ix.arm[s][j]] = q[3 + j];
+                fv[ix.arm[s][j]] = qd[3 + j];
+                fa[ix.arm[s][j]] = qdd[3 + j];
+                fq[ix.arm[1 - s][j]] = POSTURE[j];
+            }
+            full.rnea(&mut data, &fq, &fv, &fa).expect("rnea");
+            full.frame_jacobian(&data, ee, &mut jac);
+            let tau: [f64; 7] = std::array::from_fn(|j| {
+                let c = ix.arm[s][j];
+                let jt_f: f64 = (0..3).map(|r| jac[(r, c)] * f[r]).sum();
+                data.tau[c] - jt_f
+            });
+            let m = Motion { q, qd, qdd };
+            let mut inp = input(&m, tau);
+            inp.ball_velocity_o_m_s = bv;
+            inp.ball_velocity_valid = true;
+            let out = est.step(&inp, dt);
+            let plain = no_base.step(&inp, dt);
+            last = (
+                rel_err(&out.force_o_n, &f),
+                (Vector3::from(plain.force_o_n) - f).norm(),
+            );
+        }
+        let a = est.ball_acceleration_o_m_s2();
+        eprintln!(
+            "{side:?}: accelerating ball after 0.5 s: relative error {:.1e} with the base term \
+             (a_O = [{:.6}, {:.6}]); without it off by {:.3} N",
+            last.0, a[0], a[1], last.1
+        );
+        assert!(last.0 <= 1e-9, "error {}", last.0);
+        assert!(
+            (a[0] - ball_a[0]).abs() < 1e-9 && (a[1] - ball_a[1]).abs() < 1e-9,
+            "ball acceleration {a:?}"
+        );
+        // the arm's own inertia at 0.72 m/s² is several newtons: the test exercises the term
+        assert!(last.1 > 2.0, "without the base term off by only {}", last.1);
+    }
+}
+
+#[test]
+fn a_stale_ball_velocity_holds_the_base_acceleration() {
+    let robot = robot();
+    let cfg = WrenchEstimatorConfig {
+        base_acceleration_compensation: true,
+        ..Default::default()
+    };
+    let mut est = WrenchEstimator::new(cfg, &robot, Side::Left, &POSTURE).expect("est");
+    let m = static_motion(0.0);
+    let mut inp = input(&m, [0.0; 7]);
+    inp.ball_velocity_valid = true;
+    for k in 0..300 {
+        inp.ball_velocity_o_m_s = [0.5 * k as f64 * 1e-3, 0.0];
+        let _ = est.step(&inp, 1e-3);
+    }
+    let held = est.ball_acceleration_o_m_s2();
+    assert!((held[0] - 0.5).abs() < 1e-3, "{held:?}");
+    // a dropped sample, then a NaN, then a jump after the gap: the jump is not differentiated
+    inp.ball_velocity_valid = false;
+    inp.ball_velocity_o_m_s = [9.0, 9.0];
+    let out = est.step(&inp, 1e-3);
+    assert_eq!(out.status, WrenchStatus::Ok);
+    assert_eq!(est.ball_acceleration_o_m_s2(), held);
+    inp.ball_velocity_valid = true;
+    inp.ball_velocity_o_m_s = [f64::NAN, 0.0];
+    let out = est.step(&inp, 1e-3);
+    assert!(out.force_o_n.iter().all(|v| v.is_finite()));
+    assert_eq!(est.ball_acceleration_o_m_s2(), held);
+    inp.ball_velocity_o_m_s = [3.0, 0.0];
+    let _ = est.step(&inp, 1e-3);
+    assert_eq!(est.ball_acceleration_o_m_s2(), held);
+    let _ = est.step(&inp, 1e-3);
+    assert!(est.ball_acceleration_o_m_s2()[0] < held[0]);
 }

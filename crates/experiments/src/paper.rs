@@ -126,12 +126,6 @@ pub fn record_logged(
     log: Option<&Path>,
 ) -> Result<(Series, crate::runner::RunSummary), ScenarioError> {
     let mut r = Runner::new(sc)?;
-    // only an identified load contains the arms; the oracle and the initial guess do not
-    let arm_mass = if r.identifies() {
-        r.arm_effective_mass_kg()
-    } else {
-        0.0
-    };
     let mut logger = match log {
         Some(p) => crate::log::RunLog::create_with(p, 20.0, false).ok(),
         None => None,
@@ -162,9 +156,7 @@ pub fn record_logged(
         let t = st.time_s;
         s.speed.push((t, st.chair.speed.forward_m_s));
         s.yaw_rate.push((t, st.chair.speed.yaw_rate_rad_s));
-        // the identified load includes the arms' effective mass at the hands: take it out to
-        // compare with the wheelchair's
-        s.mass.push((t, r.parameters().mass_kg - arm_mass));
+        s.mass.push((t, r.parameters().mass_kg));
         let p = r.pushing_output();
         s.lean
             .push((t, p.balance.com_lean_rad[0], p.balance.com_lean_rad[1]));
@@ -242,7 +234,8 @@ fn row(
     }
 }
 
-fn seg(from_s: f64, v_m_s: f64, omega_rad_s: f64) -> Segment {
+/// A constant-command segment from `from_s` (s): forward speed (m/s) and yaw rate (rad/s).
+pub fn seg(from_s: f64, v_m_s: f64, omega_rad_s: f64) -> Segment {
     Segment {
         from_s,
         v_m_s,

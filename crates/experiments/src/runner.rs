@@ -68,7 +68,6 @@ pub struct Runner {
     pushing_in: Option<attendant_control::pushing::PushingControllerInput>,
     params: attendant_model::wheelchair::InertialParameters,
     identification: Option<Identification>,
-    arm_effective_mass_kg: f64,
 }
 
 /// Online identification (Sec. III-B): the end-effector wrench estimators of both arms at the
@@ -80,6 +79,7 @@ struct Identification {
     chair: attendant_model::wheelchair::WheelchairModel,
     last_stamp_s: f64,
     last_wrench: [f64; 2],
+    ball_radius_m: f64,
 }
 
 #[derive(Debug)]
@@ -175,12 +175,8 @@ impl Runner {
             lean_y_rad: st0.q[ix.lean_y],
             ..Default::default()
         };
-        let mut arm_effective_mass_kg = 0.0;
         for s in 0..2 {
             setpoint.ee[s].position_h_m = low.arms_mut()[s].ee_position_h_m(&body0, &posture[s]);
-            if let Some(l) = low.arms_mut()[s].task_inertia_h_kg(&body0, &posture[s]) {
-                arm_effective_mass_kg += l[(0, 0)];
-            }
         }
         let steps = (sc.file.duration_s / sc.sim.dt_s).round() as u64;
         let mut identification = None;
@@ -213,10 +209,16 @@ impl Runner {
                     | crate::scenario::ParameterSource::Rls => {
                         let ratio =
                             (1.0 / (command_rate_hz * sc.sim.dt_s)).round().max(1.0) as usize;
-                        // quasi-static (no acceleration compensation): the differentiated joint
-                        // rates made the identified CoM swing by metres and the robot fall
+                        // the arms accelerate with the chair: without their inertia (joint
+                        // and ball-centre accelerations, 10 Hz differentiators) the torque
+                        // sensors read it as a handle force and the identified mass carries
+                        // ≈ 9 kg of arm (docs/estimation.md §1)
                         let wcfg = attendant_estimation::wrench::WrenchEstimatorConfig {
                             window_samples: ratio,
+                            acceleration_compensation: true,
+                            acceleration_cutoff_hz: 10.0,
+                            base_acceleration_compensation: true,
+                            base_acceleration_cutoff_hz: 10.0,
                             ..Default::default()
                         };
                         // a wheelchair's CoM is between its wheels: tighter than the defaults
@@ -281,6 +283,7 @@ impl Runner {
                             chair: chair.clone(),
                             last_stamp_s: f64::NEG_INFINITY,
                             last_wrench: [0.0; 2],
+                            ball_radius_m: sc.robot.ball.radius_m,
                         })
                     }
                     _ => None,
@@ -347,7 +350,6 @@ impl Runner {
             pushing_in: None,
             params,
             identification,
-            arm_effective_mass_kg,
         })
     }
 
@@ -375,13 +377,6 @@ impl Runner {
     /// end-effector forces (None without identification).
     pub fn estimated_chair_wrench(&self) -> Option<[f64; 2]> {
         self.identification.as_ref().map(|id| id.last_wrench)
-    }
-
-    /// Effective mass the two hands add along x of {H} at the grasping posture (Σ Λ_xx), kg: the
-    /// force sensors see the arms accelerate with the chair, so an identified "chair" mass
-    /// contains it.
-    pub fn arm_effective_mass_kg(&self) -> f64 {
-        self.arm_effective_mass_kg
     }
 
     /// Whether the parameters are identified online (EKF or RLS).
@@ -443,8 +438,11 @@ impl Runner {
         self.pushing_in = None;
         if let Some(id) = self.identification.as_mut() {
             for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
-                let input =
-                    attendant_estimation::wrench::WrenchInput::from_sensor_frame(&frame, *side);
+                let input = attendant_estimation::wrench::WrenchInput::from_sensor_frame(
+                    &frame,
+                    *side,
+                    id.ball_radius_m,
+                );
                 id.wrench[s].step(&input, self.sim.config().dt_s);
             }
         }

@@ -59,6 +59,25 @@ pub struct BallEncoders {
     pub ball_rel_y_rate_rad_s: f64,
 }
 
+impl BallEncoders {
+    /// Ball-centre velocity in {H} for a ball of radius `ball_radius_m` rolling without slip,
+    /// `v = r_ball (ψ̇_rel + φ̇)` per plane (the relative ball rate plus the body's lean rate,
+    /// `docs/ballbot-dynamics.md`), m/s.
+    pub fn ball_velocity_h_m_s(&self, imu: &ImuReading, ball_radius_m: f64) -> [f64; 2] {
+        [
+            ball_radius_m * (self.ball_rel_x_rate_rad_s + imu.lean_x_rate_rad_s),
+            ball_radius_m * (self.ball_rel_y_rate_rad_s + imu.lean_y_rate_rad_s),
+        ]
+    }
+
+    /// The same velocity in {I} (rotated by the IMU's yaw), m/s.
+    pub fn ball_velocity_i_m_s(&self, imu: &ImuReading, ball_radius_m: f64) -> [f64; 2] {
+        let v = self.ball_velocity_h_m_s(imu, ball_radius_m);
+        let (sy, cy) = imu.yaw_rad.sin_cos();
+        [cy * v[0] - sy * v[1], sy * v[0] + cy * v[1]]
+    }
+}
+
 /// Both arms' joint encoders and torque sensors; index 0 = left, 1 = right.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ArmReadings {

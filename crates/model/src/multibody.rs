@@ -628,9 +628,28 @@ impl MultibodyModel {
         q: &[f64],
         v: &[f64],
     ) -> Result<(), DimensionError> {
+        self.bias_forces_on_accelerating_base(data, q, v, &Vector3::zeros())
+    }
+
+    /// Bias forces with the base (the model's world frame) translating with linear
+    /// acceleration `base_acceleration_m_s2` (world axes, m/s², e.g. the ball centre of a
+    /// ballbot whose model is rooted there): RNEA with q̈ = 0 and the base acceleration
+    /// `a_base − g` in place of `−g` (a translating frame adds the inertial load `−m a_base` to
+    /// every body, exactly like gravity). A uniform base velocity has no effect (Galilean), so
+    /// none is needed. In `data.tau`.
+    pub fn bias_forces_on_accelerating_base(
+        &self,
+        data: &mut MultibodyData,
+        q: &[f64],
+        v: &[f64],
+        base_acceleration_m_s2: &Vector3<f64>,
+    ) -> Result<(), DimensionError> {
         self.check(v)?;
         self.forward_kinematics(data, q)?;
-        let base_acc = stack(&Vector3::zeros(), &(-self.gravity_m_s2));
+        let base_acc = stack(
+            &Vector3::zeros(),
+            &(base_acceleration_m_s2 - self.gravity_m_s2),
+        );
         for (i, b) in self.bodies.iter().enumerate() {
             let (vp, ap) = b.parent.map_or((Vector6::zeros(), base_acc), |p| {
                 (data.velocity[p], data.acceleration[p])

@@ -1,0 +1,124 @@
+//! Online identification in the closed loop: the handle wrench the identification sees (from
+//! the joint-torque sensors) against the plant's true one, on the occupied step run.
+#![allow(missing_docs)]
+
+use attendant_experiments::paper::{Variant, pushing_scenario, seg};
+use attendant_experiments::runner::Runner;
+use attendant_experiments::scenario::{ParameterSource, Scenario};
+use std::path::Path;
+
+struct Sample {
+    t: f64,
+    err_fx_n: f64,
+    err_tau_n_m: f64,
+    chair_accel_m_s2: f64,
+    mass_kg: f64,
+}
+
+/// The occupied 0.2 m/s step and 0.18 rad/s turn (Sec. V-A) with EKF parameters, sampled at the
+/// pushing rate between 2 s and 19.5 s (before the stop): the estimated wrench minus the
+/// plant's wrench averaged over the same tick, and the chair's acceleration (0.1 s mean).
+fn occupied_run(variant: Variant) -> Vec<Sample> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let template =
+        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
+    let sc = pushing_scenario(
+        &template,
+        "identification",
+        "occupied",
+        variant,
+        vec![seg(1.0, 0.2, 0.0), seg(10.0, 0.2, 0.18)],
+        19.5,
+        ParameterSource::Ekf,
+    )
+    .expect("scenario");
+    let mut r = Runner::new(&sc).expect("runner");
+    let mut raw = Vec::new();
+    let mut acc = [0.0f64; 2];
+    let mut n = 0usize;
+    let mut last_stamp = f64::NEG_INFINITY;
+    while r.step() {
+        let st = *r.sim().state();
+        let truth = r.sim().plant().diagnostics().chair_wrench;
+        acc[0] += truth[0];
+        acc[1] += truth[1];
+        n += 1;
+        // a new estimate is formed at each pushing tick
+        let Some(est) = r.estimated_chair_wrench() else {
+            continue;
+        };
+        if st.time_s - last_stamp < 0.0099 {
+            continue;
+        }
+        last_stamp = st.time_s;
+        raw.push((
+            st.time_s,
+            est[0] - acc[0] / n as f64,
+            est[1] - acc[1] / n as f64,
+            st.chair.speed.forward_m_s,
+            r.parameters().mass_kg,
+        ));
+        acc = [0.0; 2];
+        n = 0;
+    }
+    let w = 5;
+    (w..raw.len() - w)
+        .filter(|&i| raw[i].0 > 2.0)
+        .map(|i| Sample {
+            t: raw[i].0,
+            err_fx_n: raw[i].1,
+            err_tau_n_m: raw[i].2,
+            chair_accel_m_s2: (raw[i + w].3 - raw[i - w].3) / (raw[i + w].0 - raw[i - w].0),
+            mass_kg: raw[i].4,
+        })
+        .collect()
+}
+
+fn rms(x: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = x.fold((0.0, 0usize), |(s, n), v| (s + v * v, n + 1));
+    (s / n as f64).sqrt()
+}
+
+/// Regression: with the paper's quasi-static estimator the arms' own inertia (they accelerate
+/// with the chair, the torque sensors feel it) was read as a handle force — the error regressed
+/// on the chair's acceleration with 15.5 kg, RMS 3.1 N, and the identified mass carried it.
+/// With the joint and ball-centre accelerations in the estimator: RMS 0.99 N, slope −0.03 kg.
+#[test]
+fn regression_arm_inertia_was_read_as_handle_force() {
+    for v in Variant::ALL {
+        let s = occupied_run(v);
+        let mean_a = s.iter().map(|x| x.chair_accel_m_s2).sum::<f64>() / s.len() as f64;
+        let mean_e = s.iter().map(|x| x.err_fx_n).sum::<f64>() / s.len() as f64;
+        let sxy: f64 = s
+            .iter()
+            .map(|x| (x.chair_accel_m_s2 - mean_a) * (x.err_fx_n - mean_e))
+            .sum();
+        let sxx: f64 = s
+            .iter()
+            .map(|x| (x.chair_accel_m_s2 - mean_a).powi(2))
+            .sum();
+        let slope = sxy / sxx;
+        let rms_fx = rms(s.iter().map(|x| x.err_fx_n));
+        let rms_tau = rms(s.iter().map(|x| x.err_tau_n_m));
+        let peak_a = s
+            .iter()
+            .map(|x| x.chair_accel_m_s2.abs())
+            .fold(0.0, f64::max);
+        let m = 79.4;
+        let worst_mass = s
+            .iter()
+            .filter(|x| x.t >= 5.0)
+            .map(|x| ((x.mass_kg - m) / m).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{}: handle force error RMS {rms_fx:.3} N (mean {mean_e:.3}), moment RMS {rms_tau:.3} N·m, \
+             slope on chair acceleration {slope:.2} kg (peak |a| {peak_a:.2} m/s²), worst mass error from 5 s {:.1} %",
+            v.name(),
+            100.0 * worst_mass
+        );
+        assert!(rms_fx < 1.5, "{}: RMS {rms_fx}", v.name());
+        assert!(slope.abs() < 3.0, "{}: slope {slope} kg", v.name());
+        assert!(rms_tau < 0.5, "{}: moment RMS {rms_tau}", v.name());
+        assert!(worst_mass < 0.1, "{}: mass error {worst_mass}", v.name());
+    }
+}

@@ -1,12 +1,15 @@
 //! EKF for the wheelchair's kinematic state and inertial/friction parameters (Sec. III-B,
 //! Eq. 11–12, corrected). Derivation in `docs/estimation.md` §2.
 //!
-//! State (Eq. 11): `x = [X, Y, θ, v, ω, φ₁…φ₅]`, φ as [`crate::physical`]. Process model
-//! (Eq. 12 with the missing `M⁻¹` restored, `docs/wheelchair-dynamics.md`):
+//! State (Eq. 11): `x = [X, Y, θ, v, ω, φ₁…φ₅, φ_c]`, φ as [`crate::physical`], and
+//! `φ_c = c_rr m` (kg) the Coulomb rolling resistance — our extension, off by default (then φ_c
+//! stays 0 with zero variance: exactly the paper's model). Process model (Eq. 12 with the
+//! missing `M⁻¹` restored, `docs/wheelchair-dynamics.md`):
 //! ```text
 //!  Ẋ = v cos θ,  Ẏ = v sin θ,  θ̇ = ω
-//!  [v̇, ω̇] = M(φ)⁻¹ (Γ − C(φ, q̇) q̇ − N_w(φ, q̇))                 (Eq. 12, corrected)
-//!  φ̇ = 0  (random walk)
+//!  [v̇, ω̇] = M(φ)⁻¹ (Γ − C(φ, q̇) q̇ − N_w(φ, q̇) − N_c(φ_c, v))      (Eq. 12, corrected)
+//!  N_c = [g φ_c tanh(v/ε), 0]     (Coulomb: c_rr × the normal force m g, all four wheels)
+//!  φ̇ = 0, φ̇_c = 0  (random walks)
 //! ```
 //! discretized by the explicit midpoint rule (default) or explicit Euler over the tick, with
 //! the wrench held at the interval average `½(Γ_{k−1} + Γ_k)` (first-order hold: holding Γ_k
@@ -38,13 +41,80 @@ use crate::physical::{
 };
 
 /// Dimension of the EKF state.
-pub const EKF_STATE_DIM: usize = 10;
-/// The EKF state `[X, Y, θ, v, ω, φ₁…φ₅]`.
+pub const EKF_STATE_DIM: usize = 11;
+/// Index of φ_c in the state.
+pub const COULOMB_INDEX: usize = 10;
+/// The EKF state `[X, Y, θ, v, ω, φ₁…φ₅, φ_c]`.
 pub type EkfVector = SVector<f64, EKF_STATE_DIM>;
-/// A 10 × 10 matrix (covariance, Jacobian).
+/// An 11 × 11 matrix (covariance, Jacobian).
 pub type EkfMatrix = SMatrix<f64, EKF_STATE_DIM, EKF_STATE_DIM>;
 type Vec5 = SVector<f64, 5>;
 type Mat5 = SMatrix<f64, 5, 5>;
+
+/// The Coulomb rolling resistance the EKF may identify beside φ (our extension of Eq. 8: the
+/// paper's friction is viscous, a wheelchair's rolling resistance is mostly Coulomb,
+/// `c_rr m g` with c_rr ≈ 0.005–0.015 on hard floors). Going straight, the four wheels' Coulomb
+/// forces add to `c_rr m g` whatever the load distribution; their yaw moment depends on it
+/// and is left to the viscous yaw term (`docs/estimation.md` §2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CoulombConfig {
+    /// Identify φ_c. Default false (the paper's model; φ_c ≡ 0).
+    pub enabled: bool,
+    /// ε of `tanh(v/ε)`, m/s (typical 0.005–0.05; smaller is closer to a sign but stiffer).
+    /// Default 0.01.
+    pub smoothing_m_s: f64,
+    /// φ_c at start, kg (c_rr × m). Default 0.
+    pub initial_kg: f64,
+    /// 1σ of that, kg. Default 0.3 (c_rr 0.005 at the paper's φ₀ mass of 60 kg). With 1 kg the
+    /// empty chair's filter (11.8 kg, truth 0.12 kg) diverged in one of three test seeds during
+    /// the first seconds, while m̂ is still far off.
+    pub initial_std_kg: f64,
+    /// Random walk of φ_c per √s per kg of m̂ (as φ's). Default 1e-4.
+    pub random_walk_per_kg_per_sqrt_s: f64,
+    /// φ_c is projected onto `[0, max_coefficient m̂]`. Default 0.02 (above the 0.005–0.015 of
+    /// manual wheelchairs on hard floors; a carpet may exceed it and is then clipped). In the
+    /// closed loop (13 seeds, `docs/estimation.md` §2) 0.03 and 0.05 let the empty chair's
+    /// estimate wander (worst steady error 12.7 and 21 kg against 6.3 kg).
+    pub max_coefficient: f64,
+}
+
+impl Default for CoulombConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            smoothing_m_s: 0.01,
+            initial_kg: 0.0,
+            initial_std_kg: 0.3,
+            random_walk_per_kg_per_sqrt_s: 1e-4,
+            max_coefficient: 0.02,
+        }
+    }
+}
+
+impl CoulombConfig {
+    fn validate(&self) -> Result<(), FieldError> {
+        positive("coulomb.smoothing_m_s", self.smoothing_m_s)?;
+        non_negative("coulomb.initial_kg", self.initial_kg)?;
+        non_negative("coulomb.initial_std_kg", self.initial_std_kg)?;
+        non_negative(
+            "coulomb.random_walk_per_kg_per_sqrt_s",
+            self.random_walk_per_kg_per_sqrt_s,
+        )?;
+        non_negative("coulomb.max_coefficient", self.max_coefficient)
+    }
+}
+
+/// What the process model needs besides the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessModel {
+    /// l_w, m.
+    pub rear_track_m: f64,
+    /// g, m/s².
+    pub gravity_m_s2: f64,
+    /// ε of the Coulomb term, m/s.
+    pub coulomb_smoothing_m_s: f64,
+}
 
 /// Discretization of the process model over one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -104,6 +174,10 @@ pub struct WheelchairEkfConfig {
     /// Factor on the covariance of φ at such a re-initialization (capped so that no variance
     /// exceeds its initial value), ≥ 1. Default 10.
     pub reinit_parameter_covariance_inflation: f64,
+    /// Coulomb rolling resistance (our extension; off by default).
+    #[serde(default)]
+    pub coulomb: CoulombConfig,
+
     /// Input plausibility limits.
     pub limits: InputLimits,
 }
@@ -129,6 +203,7 @@ impl Default for WheelchairEkfConfig {
             innovation_gate: 30.0,
             max_consecutive_rejections: 10,
             reinit_parameter_covariance_inflation: 10.0,
+            coulomb: CoulombConfig::default(),
             limits: InputLimits::default(),
         }
     }
@@ -166,6 +241,8 @@ impl WheelchairEkfConfig {
             &self.parameter_random_walk_per_kg_per_sqrt_s,
         )?;
         positive("innovation_gate", self.innovation_gate)?;
+        self.coulomb.validate()?;
+
         if self.max_consecutive_rejections == 0 {
             return Err(FieldError::new(
                 "max_consecutive_rejections",
@@ -230,6 +307,9 @@ pub struct EkfOutput {
     pub innovation_mahalanobis_sq: f64,
     /// Which physical constraints the projection enforced this tick.
     pub projection: ProjectionFlags,
+    /// Identified Coulomb rolling-resistance coefficient c_rr = φ_c/m (0 unless
+    /// `coulomb.enabled`), dimensionless.
+    pub rolling_resistance_coeff: f64,
     /// What happened.
     pub status: EkfStatus,
 }
@@ -252,8 +332,9 @@ pub struct WheelchairEkf {
 pub fn dynamics(
     x: &EkfVector,
     wrench_w: &Vector2<f64>,
-    rear_track_m: f64,
+    model: &ProcessModel,
 ) -> (EkfVector, EkfMatrix) {
+    let rear_track_m = model.rear_track_m;
     let phi = Phi::new(x[5], x[6], x[7], x[8], x[9]);
     let params = InertialParameters::from_vector(&phi);
     let (theta, v, w) = (x[2], x[3], x[4]);
@@ -261,7 +342,14 @@ pub fn dynamics(
         forward_m_s: v,
         yaw_rate_rad_s: w,
     };
-    let rhs = wrench_w - coriolis(&params, speed) - viscous_friction(&params, rear_track_m, speed);
+    // N_c = [g φ_c tanh(v/ε), 0]
+    let eps = model.coulomb_smoothing_m_s;
+    let th = (v / eps).tanh();
+    let coulomb = Vector2::new(model.gravity_m_s2 * x[COULOMB_INDEX] * th, 0.0);
+    let rhs = wrench_w
+        - coriolis(&params, speed)
+        - viscous_friction(&params, rear_track_m, speed)
+        - coulomb;
     let acc = solve_mass(&params, &rhs);
     // M⁻¹ in closed form: M = [[φ₁, −φ₃], [−φ₃, φ₄]]
     let det = phi[0] * phi[3] - phi[2] * phi[2];
@@ -269,7 +357,7 @@ pub fn dynamics(
     // ∂(C q̇ + N_w)/∂q̇
     let half_l2 = 0.5 * rear_track_m * rear_track_m;
     let d_cn = Matrix2::new(
-        2.0 * phi[4],
+        2.0 * phi[4] + model.gravity_m_s2 * x[COULOMB_INDEX] * (1.0 - th * th) / eps,
         -2.0 * phi[1] * w,
         phi[1] * w,
         phi[1] * v + phi[4] * half_l2,
@@ -277,6 +365,7 @@ pub fn dynamics(
     let da_dqd = -(m_inv * d_cn);
     // M q̈ + C q̇ + N_w = Y(q̇, q̈) φ = Γ  ⇒  ∂q̈/∂φ = −M⁻¹ Y(q̇, q̈)
     let da_dphi = -(m_inv * regressor(speed, &acc, rear_track_m));
+    let da_dc = -(m_inv * Vector2::new(model.gravity_m_s2 * th, 0.0));
     let (s, c) = theta.sin_cos();
     let mut f = EkfVector::zeros();
     f[0] = v * c;
@@ -296,6 +385,7 @@ pub fn dynamics(
         for k in 0..5 {
             j[(3 + r, 5 + k)] = da_dphi[(r, k)];
         }
+        j[(3 + r, COULOMB_INDEX)] = da_dc[r];
     }
     (f, j)
 }
@@ -306,15 +396,15 @@ pub fn transition(
     x: &EkfVector,
     wrench_w: &Vector2<f64>,
     dt_s: f64,
-    rear_track_m: f64,
+    model: &ProcessModel,
     integrator: Integrator,
 ) -> (EkfVector, EkfMatrix) {
-    let (f1, j1) = dynamics(x, wrench_w, rear_track_m);
+    let (f1, j1) = dynamics(x, wrench_w, model);
     match integrator {
         Integrator::Euler => (x + f1 * dt_s, EkfMatrix::identity() + j1 * dt_s),
         Integrator::Midpoint => {
             let xm = x + f1 * (0.5 * dt_s);
-            let (fm, jm) = dynamics(&xm, wrench_w, rear_track_m);
+            let (fm, jm) = dynamics(&xm, wrench_w, model);
             let dxm = EkfMatrix::identity() + j1 * (0.5 * dt_s);
             (x + fm * dt_s, EkfMatrix::identity() + (jm * dxm) * dt_s)
         }
@@ -334,6 +424,10 @@ impl WheelchairEkf {
         for k in 0..5 {
             x[5 + k] = cfg.initial_parameters[k];
             p[(5 + k, 5 + k)] = cfg.initial_parameter_std[k].powi(2);
+        }
+        if cfg.coulomb.enabled {
+            x[COULOMB_INDEX] = cfg.coulomb.initial_kg;
+            p[(COULOMB_INDEX, COULOMB_INDEX)] = cfg.coulomb.initial_std_kg.powi(2);
         }
         let n = &cfg.tracker_noise;
         let r = Mat5::from_diagonal(&Vec5::new(
@@ -367,7 +461,16 @@ impl WheelchairEkf {
         &self.cfg
     }
 
-    /// The state `[X, Y, θ, v, ω, φ]`.
+    /// The process model of this configuration.
+    pub fn process_model(&self) -> ProcessModel {
+        ProcessModel {
+            rear_track_m: self.cfg.rear_track_m,
+            gravity_m_s2: self.cfg.gravity_m_s2,
+            coulomb_smoothing_m_s: self.cfg.coulomb.smoothing_m_s,
+        }
+    }
+
+    /// The state `[X, Y, θ, v, ω, φ, φ_c]`.
     pub fn state(&self) -> &EkfVector {
         &self.x
     }
@@ -400,6 +503,11 @@ impl WheelchairEkf {
             covariance_diagonal: diag,
             innovation_mahalanobis_sq: d2,
             projection,
+            rolling_resistance_coeff: if self.x[5] > 0.0 {
+                self.x[COULOMB_INDEX] / self.x[5]
+            } else {
+                0.0
+            },
             status,
         }
     }
@@ -454,6 +562,10 @@ impl WheelchairEkf {
                 c = c.min(p0 / pk);
             }
         }
+        let pc = self.p[(COULOMB_INDEX, COULOMB_INDEX)];
+        if pc > 0.0 {
+            c = c.min(self.cfg.coulomb.initial_std_kg.powi(2) / pc);
+        }
         let c = c.max(1.0);
         for r in 5..EKF_STATE_DIM {
             for k in 5..EKF_STATE_DIM {
@@ -488,6 +600,10 @@ impl WheelchairEkf {
         let m = phi[5].abs();
         for k in 0..5 {
             q[(5 + k, 5 + k)] = (c.parameter_random_walk_per_kg_per_sqrt_s[k] * m).powi(2) * dt_s;
+        }
+        if c.coulomb.enabled {
+            q[(COULOMB_INDEX, COULOMB_INDEX)] =
+                (c.coulomb.random_walk_per_kg_per_sqrt_s * m).powi(2) * dt_s;
         }
         q
     }
@@ -543,7 +659,7 @@ impl WheelchairEkf {
             &self.x,
             &g_mid,
             h,
-            self.cfg.rear_track_m,
+            &self.process_model(),
             self.cfg.integrator,
         );
         let pp = f * self.p * f.transpose() + self.process_noise(h);
@@ -608,6 +724,12 @@ impl WheelchairEkf {
         let projection = project(&mut phi, &self.cfg.bounds);
         for k in 0..5 {
             self.x[5 + k] = phi[k];
+        }
+        if self.cfg.coulomb.enabled {
+            self.x[COULOMB_INDEX] = self.x[COULOMB_INDEX]
+                .clamp(0.0, self.cfg.coulomb.max_coefficient * self.x[5].max(0.0));
+        } else {
+            self.x[COULOMB_INDEX] = 0.0;
         }
         self.finish(EkfStatus::Updated, projection, d2)
     }

@@ -5,11 +5,14 @@
 mod support;
 
 use attendant_estimation::Integrator;
-use attendant_estimation::ekf::{EKF_STATE_DIM, EkfMatrix, EkfVector, transition};
+use attendant_estimation::ekf::{
+    COULOMB_INDEX, EKF_STATE_DIM, EkfMatrix, EkfVector, ProcessModel, transition,
+};
 use nalgebra::Vector2;
 use support::Gauss;
 
-/// A random state with physical parameters (m 5–200 kg, |p| ≤ 0.4 m, I_c 0.2–10 kg·m²).
+/// A random state with physical parameters (m 5–200 kg, |p| ≤ 0.4 m, I_c 0.2–10 kg·m²,
+/// Coulomb c_rr 0–0.03), a quarter of them creeping (|v| ≤ 2 ε, where tanh(v/ε) bends).
 fn random_state(g: &mut Gauss) -> EkfVector {
     let m = g.uniform(5.0, 200.0);
     let px = g.uniform(-0.4, 0.4);
@@ -27,6 +30,10 @@ fn random_state(g: &mut Gauss) -> EkfVector {
     x[7] = m * py;
     x[8] = ic + m * (px * px + py * py);
     x[9] = sigma;
+    x[COULOMB_INDEX] = g.uniform(0.0, 0.03) * m;
+    if g.uniform(0.0, 1.0) < 0.25 {
+        x[3] = g.uniform(-0.04, 0.04);
+    }
     x
 }
 
@@ -34,18 +41,23 @@ fn finite_difference(
     x: &EkfVector,
     u: &Vector2<f64>,
     dt: f64,
-    l_w: f64,
+    model: &ProcessModel,
     integrator: Integrator,
 ) -> EkfMatrix {
     let mut fd = EkfMatrix::zeros();
     for j in 0..EKF_STATE_DIM {
-        let h = 1e-5 * x[j].abs().max(1.0);
+        // v: a step well inside the Coulomb smoothing (tanh(v/ε) is stiff there)
+        let h = if j == 3 {
+            1e-3 * model.coulomb_smoothing_m_s
+        } else {
+            1e-5 * x[j].abs().max(1.0)
+        };
         let mut xp = *x;
         let mut xm = *x;
         xp[j] += h;
         xm[j] -= h;
-        let (yp, _) = transition(&xp, u, dt, l_w, integrator);
-        let (ym, _) = transition(&xm, u, dt, l_w, integrator);
+        let (yp, _) = transition(&xp, u, dt, model, integrator);
+        let (ym, _) = transition(&xm, u, dt, model, integrator);
         let col = (yp - ym) / (2.0 * h);
         fd.set_column(j, &col);
     }
@@ -55,7 +67,11 @@ fn finite_difference(
 #[test]
 fn analytic_jacobian_matches_central_differences() {
     let mut g = Gauss::new(2024);
-    let l_w = 0.56;
+    let model = ProcessModel {
+        rear_track_m: 0.56,
+        gravity_m_s2: 9.80665,
+        coulomb_smoothing_m_s: 0.02,
+    };
     for integrator in [Integrator::Midpoint, Integrator::Euler] {
         let mut worst = 0.0f64;
         let mut worst_strict = 0.0f64;
@@ -64,8 +80,8 @@ fn analytic_jacobian_matches_central_differences() {
             let x = random_state(&mut g);
             let u = Vector2::new(g.uniform(-80.0, 80.0), g.uniform(-20.0, 20.0));
             let dt = g.uniform(0.002, 0.05);
-            let (_, f) = transition(&x, &u, dt, l_w, integrator);
-            let fd = finite_difference(&x, &u, dt, l_w, integrator);
+            let (_, f) = transition(&x, &u, dt, &model, integrator);
+            let fd = finite_difference(&x, &u, dt, &model, integrator);
             for r in 0..EKF_STATE_DIM {
                 for c in 0..EKF_STATE_DIM {
                     // relative to the entry, with a floor of 1 (F = I + O(dt) has O(1) entries)

@@ -261,6 +261,13 @@ impl Runner {
                                     gravity_m_s2: g,
                                     wrench_sampling: attendant_estimation::chair::WrenchSampling::IntervalMean,
                                     bounds,
+                                    // the chair's rolling resistance is mostly Coulomb: without the
+                                    // term the occupied chair's mass came out 4.4–5.9 kg high (13
+                                    // seeds) and one baseline run fell (docs/estimation.md §2)
+                                    coulomb: attendant_estimation::ekf::CoulombConfig {
+                                        enabled: true,
+                                        ..Default::default()
+                                    },
                                     ..Default::default()
                                 })
                                 .map_err(err)?,

@@ -122,3 +122,85 @@ fn regression_arm_inertia_was_read_as_handle_force() {
         assert!(worst_mass < 0.1, "{}: mass error {worst_mass}", v.name());
     }
 }
+
+/// The Sec. V-A step profile (0.2 m/s, then 0.18 rad/s, stop, reverse turn) with the occupied
+/// chair and EKF parameters, for sensor-noise seeds 1–6 and 11: whether the robot fell, and the
+/// mean |m̂ − m| over the last 5 s.
+fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let template =
+        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
+    let m = 79.4;
+    [1u64, 2, 3, 4, 5, 6, 11]
+        .into_iter()
+        .map(|seed| {
+            let mut sc = pushing_scenario(
+                &template,
+                "identification",
+                "occupied",
+                v,
+                vec![
+                    seg(1.0, 0.2, 0.0),
+                    seg(10.0, 0.2, 0.18),
+                    seg(20.0, 0.0, 0.0),
+                    seg(24.0, 0.3, -0.18),
+                ],
+                30.0,
+                ParameterSource::Ekf,
+            )
+            .expect("scenario");
+            sc.file.seed = seed;
+            let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
+            let tail: Vec<f64> = s
+                .mass
+                .iter()
+                .filter(|x| x.0 >= 25.0)
+                .map(|x| (x.1 - m).abs())
+                .collect();
+            (
+                seed,
+                summary.fallen,
+                tail.iter().sum::<f64>() / tail.len().max(1) as f64,
+            )
+        })
+        .collect()
+}
+
+/// Regression: with the paper's viscous friction model alone the chair's Coulomb rolling
+/// resistance (7.8 N occupied) was read as inertia — steady mass errors 4.4 / 5.9 / 4.8 kg mean
+/// over 13 seeds (baseline / constrained / MPC; 4.7 / 5.2 / 5.7 kg over seeds 1–6) — and the
+/// baseline fell with seed 11. With the EKF's Coulomb term: 2.4 / 3.8 / 3.2 kg over 13 seeds,
+/// 2.9 / 4.5 / 2.8 kg over these 7, no fall (docs/estimation.md §2). The bound (5 kg, 6 %) is
+/// loose for the constrained formulation, whose runs spread most (2.7–7.1 kg).
+fn check_occupied_mass_over_seeds(v: Variant) {
+    let runs = occupied_mass_over_seeds(v);
+    let mean = runs.iter().map(|r| r.2).sum::<f64>() / runs.len() as f64;
+    eprintln!(
+        "{}: steady mass error per seed {:?}; mean {mean:.2} kg",
+        v.name(),
+        runs.iter()
+            .map(|r| (r.0, r.1, (r.2 * 100.0).round() / 100.0))
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        runs.iter().all(|r| !r.1),
+        "{}: a run fell: {runs:?}",
+        v.name()
+    );
+    assert!(mean < 5.0, "{}: mean steady mass error {mean} kg", v.name());
+}
+
+#[test]
+fn regression_coulomb_resistance_was_read_as_mass_baseline() {
+    check_occupied_mass_over_seeds(Variant::ALL[0]);
+}
+
+#[test]
+fn regression_coulomb_resistance_was_read_as_mass_constrained() {
+    check_occupied_mass_over_seeds(Variant::ALL[1]);
+}
+
+#[test]
+fn regression_coulomb_resistance_was_read_as_mass_mpc() {
+    check_occupied_mass_over_seeds(Variant::ALL[2]);
+}

@@ -314,6 +314,20 @@ pub struct EkfOutput {
     pub status: EkfStatus,
 }
 
+impl EkfOutput {
+    /// 1σ of the mass estimate over the estimate, `√P_mm / m̂` (∞ for a non-positive or
+    /// non-finite estimate): how far a consumer should trust the published parameters.
+    pub fn mass_relative_std(&self) -> f64 {
+        let m = self.parameters.mass_kg;
+        let var = self.covariance_diagonal[5];
+        if m > 0.0 && var.is_finite() && m.is_finite() {
+            var.max(0.0).sqrt() / m
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
 /// The EKF of Sec. III-B.
 #[derive(Debug, Clone)]
 pub struct WheelchairEkf {

@@ -119,14 +119,30 @@ impl Identification {
             moment_z_n_m: g[1],
             tracking: fresh.then_some(frame.chair.value),
         };
-        let phi = match &mut self.estimator {
-            ChairEstimator::Ekf(e) => e.step(&input, dt).parameters.phi,
-            ChairEstimator::Rls(r) => r.step(&input, dt).parameters.phi,
+        let (phi, rel_std) = match &mut self.estimator {
+            ChairEstimator::Ekf(e) => {
+                let o = e.step(&input, dt);
+                (o.parameters.phi, o.mass_relative_std())
+            }
+            ChairEstimator::Rls(r) => (r.step(&input, dt).parameters.phi, 0.0),
         };
+        // an unconverged estimate is not handed to the controller (it keeps the last one it
+        // had, initially φ₀)
+        if rel_std.is_nan() || rel_std > EKF_PUBLISH_MASS_RELATIVE_STD {
+            return None;
+        }
         let p = InertialParameters::from_vector(&Vector5::from(phi));
         p.is_physical().then_some(p)
     }
 }
+
+/// The EKF's estimate reaches the pushing controller only once its mass 1σ is below this
+/// fraction of the estimate. Without it the controller acted on the estimate from the first
+/// tick: with seed 21 (the experiments' seed) the empty chair's m̂ rose from φ₀'s 60 kg to 85 kg
+/// as the first step began and the baseline drove the chair in a ±1.2 m/s oscillation for 4 s;
+/// with 0.1 no run of 13 seeds × 3 formulations × 2 chairs exceeded 0.49 m/s
+/// (`docs/estimation.md` §2).
+pub const EKF_PUBLISH_MASS_RELATIVE_STD: f64 = 0.1;
 
 /// The paper's initial parameter guess φ₀ = [60, 0, 0, 30, 0.001] (Sec. III-B).
 pub const PAPER_PHI0: attendant_model::wheelchair::InertialParameters =

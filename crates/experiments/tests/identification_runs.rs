@@ -170,8 +170,9 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
 /// resistance (7.8 N occupied) was read as inertia — steady mass errors 4.4 / 5.9 / 4.8 kg mean
 /// over 13 seeds (baseline / constrained / MPC; 4.7 / 5.2 / 5.7 kg over seeds 1–6) — and the
 /// baseline fell with seed 11. With the EKF's Coulomb term: 2.4 / 3.8 / 3.2 kg over 13 seeds,
-/// 2.9 / 4.5 / 2.8 kg over these 7, no fall (docs/estimation.md §2). The bound (5 kg, 6 %) is
-/// loose for the constrained formulation, whose runs spread most (2.7–7.1 kg).
+/// 2.9 / 4.5 / 2.8 kg over these 7, no fall; with the publication gate as well
+/// (`EKF_PUBLISH_MASS_RELATIVE_STD`) 4.1 / 4.2 / 3.8 kg over these 7 (docs/estimation.md §2).
+/// The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
 fn check_occupied_mass_over_seeds(v: Variant) {
     let runs = occupied_mass_over_seeds(v);
     let mean = runs.iter().map(|r| r.2).sum::<f64>() / runs.len() as f64;
@@ -203,4 +204,35 @@ fn regression_coulomb_resistance_was_read_as_mass_constrained() {
 #[test]
 fn regression_coulomb_resistance_was_read_as_mass_mpc() {
     check_occupied_mass_over_seeds(Variant::ALL[2]);
+}
+
+/// Regression: the controller used the EKF's estimate from the first tick; with seed 21 (the
+/// experiments' seed) the empty chair's m̂ rose from φ₀'s 60 kg to 85 kg as the first step
+/// began and the baseline drove the chair in a ±1.2 m/s oscillation for 4 s. The estimate now
+/// reaches the controller once its mass 1σ is below 10 % (`EKF_PUBLISH_MASS_RELATIVE_STD`).
+#[test]
+fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let template =
+        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
+    let mut sc = pushing_scenario(
+        &template,
+        "identification",
+        "empty",
+        Variant::ALL[0],
+        vec![seg(1.0, 0.2, 0.0), seg(10.0, 0.2, 0.15)],
+        12.0,
+        ParameterSource::Ekf,
+    )
+    .expect("scenario");
+    sc.file.seed = 21;
+    let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
+    let peak = s.speed.iter().map(|x| x.1.abs()).fold(0.0, f64::max);
+    let first_mass = s.mass.iter().find(|x| x.0 > 1.5).map(|x| x.1);
+    eprintln!("empty chair, seed 21: peak chair speed {peak:.3} m/s, m̂ at 1.5 s {first_mass:?}");
+    assert!(!summary.fallen);
+    assert!(
+        peak < 0.4,
+        "peak chair speed {peak} m/s for a 0.2 m/s command"
+    );
 }

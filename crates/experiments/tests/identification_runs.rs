@@ -123,15 +123,25 @@ fn regression_arm_inertia_was_read_as_handle_force() {
     }
 }
 
+/// Sensor-noise seeds of the multi-seed checks: 1–6 and 11, or with `ATTENDANT_ID_SEEDS=all`
+/// the 13 of docs/estimation.md §2 (1–12 and the experiments' 21).
+fn seeds() -> Vec<u64> {
+    if std::env::var("ATTENDANT_ID_SEEDS").is_ok_and(|v| v == "all") {
+        (1..=12).chain([21]).collect()
+    } else {
+        vec![1, 2, 3, 4, 5, 6, 11]
+    }
+}
+
 /// The Sec. V-A step profile (0.2 m/s, then 0.18 rad/s, stop, reverse turn) with the occupied
-/// chair and EKF parameters, for sensor-noise seeds 1–6 and 11: whether the robot fell, and the
-/// mean |m̂ − m| over the last 5 s.
+/// chair and EKF parameters, for each of [`seeds`]: whether the robot fell, and the mean
+/// |m̂ − m| over the last 5 s.
 fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
     let m = 79.4;
-    [1u64, 2, 3, 4, 5, 6, 11]
+    seeds()
         .into_iter()
         .map(|seed| {
             let mut sc = pushing_scenario(

@@ -75,16 +75,25 @@ fn inputs(n: usize) -> Vec<ChairInput> {
 #[test]
 fn ekf_step_does_not_allocate() {
     let data = inputs(2000);
-    let mut ekf = WheelchairEkf::new(WheelchairEkfConfig::default()).expect("ekf");
-    let _ = ekf.step(&data[0], 0.01);
-    let mut last = None;
-    let info = allocation_counter::measure(|| {
-        for i in &data[1..] {
-            last = Some(ekf.step(i, 0.01));
-        }
-    });
-    assert!(last.expect("ran").parameters.mass_kg.is_finite());
-    assert_eq!(info.count_total, 0, "{info:?}");
+    for coulomb in [false, true] {
+        let mut ekf = WheelchairEkf::new(WheelchairEkfConfig {
+            coulomb: attendant_estimation::ekf::CoulombConfig {
+                enabled: coulomb,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .expect("ekf");
+        let _ = ekf.step(&data[0], 0.01);
+        let mut last = None;
+        let info = allocation_counter::measure(|| {
+            for i in &data[1..] {
+                last = Some(ekf.step(i, 0.01));
+            }
+        });
+        assert!(last.expect("ran").parameters.mass_kg.is_finite());
+        assert_eq!(info.count_total, 0, "coulomb {coulomb}: {info:?}");
+    }
 }
 
 #[test]

@@ -385,6 +385,18 @@ fn configs_name_the_offending_field() {
         WheelchairEkf::new(e).err().map(field),
         Some("initial_parameter_std[4]".into())
     );
+    let mut e = WheelchairEkfConfig::default();
+    e.coulomb.smoothing_m_s = 0.0;
+    assert_eq!(
+        WheelchairEkf::new(e).err().map(field),
+        Some("coulomb.smoothing_m_s".into())
+    );
+    let mut e = WheelchairEkfConfig::default();
+    e.coulomb.max_coefficient = f64::NAN;
+    assert_eq!(
+        WheelchairEkf::new(e).err().map(field),
+        Some("coulomb.max_coefficient".into())
+    );
     let r = WheelchairRlsConfig {
         forgetting_factor: 1.5,
         ..Default::default()
@@ -434,6 +446,16 @@ fn configs_round_trip_through_toml_and_reject_unknown_fields() {
     assert!(err.to_string().contains("surprise"), "{err}");
     let bad = text.replace("[bounds]", "[bounds]\nmass_kg = 3.0");
     assert!(toml::from_str::<WheelchairEkfConfig>(&bad).is_err());
+    let bad = text.replace("[coulomb]", "[coulomb]\nc_rr = 0.01");
+    assert!(text.contains("[coulomb]") && toml::from_str::<WheelchairEkfConfig>(&bad).is_err());
+    // an older config without the section still loads, with the Coulomb term off
+    let start = text.find("[coulomb]").expect("section");
+    let end = text[start + 1..]
+        .find("\n[")
+        .map_or(text.len(), |i| start + 1 + i + 1);
+    let without = format!("{}{}", &text[..start], &text[end..]);
+    let old: WheelchairEkfConfig = toml::from_str(&without).expect("de without [coulomb]");
+    assert!(!old.coulomb.enabled);
 }
 
 /// The chair starts at θ = 3.0 rad and turns across ±π: the wrapped innovation keeps the

@@ -3,7 +3,7 @@
 
 use attendant_interface::ChairTracking;
 use attendant_model::FieldError;
-use attendant_model::validate::positive;
+use attendant_model::validate::{non_negative, positive};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
@@ -183,4 +183,58 @@ pub(crate) fn check_tracking(t: &ChairTracking, lim: &InputLimits) -> TrackingCh
 
 pub(crate) fn valid_dt(dt_s: f64) -> bool {
     dt_s.is_finite() && dt_s > 0.0
+}
+
+/// The Coulomb rolling resistance the EKF and the RLS may identify beside φ (our extension of Eq. 8: the
+/// paper's friction is viscous, a wheelchair's rolling resistance is mostly Coulomb,
+/// `c_rr m g` with c_rr ≈ 0.005–0.015 on hard floors). Going straight, the four wheels' Coulomb
+/// forces add to `c_rr m g` whatever the load distribution; their yaw moment depends on it
+/// and is left to the viscous yaw term (`docs/estimation.md` §2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CoulombConfig {
+    /// Identify φ_c. Default false (the paper's model; φ_c ≡ 0).
+    pub enabled: bool,
+    /// ε of `tanh(v/ε)`, m/s (typical 0.005–0.05; smaller is closer to a sign but stiffer).
+    /// Default 0.01.
+    pub smoothing_m_s: f64,
+    /// φ_c at start, kg (c_rr × m). Default 0.
+    pub initial_kg: f64,
+    /// 1σ of that, kg. Default 0.3 (c_rr 0.005 at the paper's φ₀ mass of 60 kg). With 1 kg the
+    /// empty chair's filter (11.8 kg, truth 0.12 kg) diverged in one of three test seeds during
+    /// the first seconds, while m̂ is still far off.
+    pub initial_std_kg: f64,
+    /// Random walk of φ_c per √s per kg of m̂ (as φ's). Default 1e-4.
+    pub random_walk_per_kg_per_sqrt_s: f64,
+    /// φ_c is projected onto `[0, max_coefficient m̂]`. Default 0.02 (above the 0.005–0.015 of
+    /// manual wheelchairs on hard floors; a carpet may exceed it and is then clipped). In the
+    /// closed loop (13 seeds, `docs/estimation.md` §2) 0.03 and 0.05 let the empty chair's
+    /// estimate wander (worst steady error 12.7 and 21 kg against 6.3 kg).
+    pub max_coefficient: f64,
+}
+
+impl Default for CoulombConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            smoothing_m_s: 0.01,
+            initial_kg: 0.0,
+            initial_std_kg: 0.3,
+            random_walk_per_kg_per_sqrt_s: 1e-4,
+            max_coefficient: 0.02,
+        }
+    }
+}
+
+impl CoulombConfig {
+    pub(crate) fn validate(&self) -> Result<(), FieldError> {
+        positive("coulomb.smoothing_m_s", self.smoothing_m_s)?;
+        non_negative("coulomb.initial_kg", self.initial_kg)?;
+        non_negative("coulomb.initial_std_kg", self.initial_std_kg)?;
+        non_negative(
+            "coulomb.random_walk_per_kg_per_sqrt_s",
+            self.random_walk_per_kg_per_sqrt_s,
+        )?;
+        non_negative("coulomb.max_coefficient", self.max_coefficient)
+    }
 }

@@ -19,6 +19,8 @@
 //! ```
 //! Forgetting is suspended while any `P_ii` exceeds its initial value (no wind-up when the
 //! chair stands still). After each update φ is projected onto the physical set.
+//! With [`CoulombConfig::enabled`] (our extension, as the EKF's) the regressor gains the column
+//! `[g tanh(v/ε), 0]ᵀ` of `φ_c = c_rr m`, filtered like the others.
 
 use attendant_model::FieldError;
 use attendant_model::validate::positive;
@@ -27,8 +29,8 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::chair::{
-    ChairInput, InputLimits, TrackerNoise, TrackingCheck, WrenchCheck, WrenchSampling,
-    check_tracking, check_wrench, interval_wrench, valid_dt,
+    ChairInput, CoulombConfig, InputLimits, TrackerNoise, TrackingCheck, WrenchCheck,
+    WrenchSampling, check_tracking, check_wrench, interval_wrench, valid_dt,
 };
 use crate::error::EstimationError;
 use crate::physical::{
@@ -36,8 +38,10 @@ use crate::physical::{
     validate_initial_phi, validate_std5,
 };
 
-type Mat5 = SMatrix<f64, 5, 5>;
-type Mat2x5 = SMatrix<f64, 2, 5>;
+/// Parameters of the RLS: φ₁…φ₅ and φ_c.
+const N: usize = 6;
+type Mat6 = SMatrix<f64, N, N>;
+type Mat2x6 = SMatrix<f64, 2, N>;
 
 /// Configuration of the [`WheelchairRls`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -78,6 +82,10 @@ pub struct WheelchairRlsConfig {
     /// After this many consecutive rejections the sample is accepted anyway (jump check:
     /// the differentiator restarts from it). Default 25.
     pub max_consecutive_rejections: u32,
+    /// Coulomb rolling resistance (our extension; off by default). `initial_std_kg` is P₀ of
+    /// φ_c, `random_walk_per_kg_per_sqrt_s` is unused (the RLS forgets instead).
+    #[serde(default)]
+    pub coulomb: CoulombConfig,
     /// Input plausibility limits (a gap longer than `max_gap_s` restarts the differentiator).
     pub limits: InputLimits,
 }
@@ -100,6 +108,7 @@ impl Default for WheelchairRlsConfig {
             max_yaw_accel_rad_s2: 6.0,
             innovation_gate: 25.0,
             max_consecutive_rejections: 25,
+            coulomb: CoulombConfig::default(),
             limits: InputLimits::default(),
         }
     }
@@ -135,6 +144,7 @@ impl WheelchairRlsConfig {
                 "must be ≥ 1 (0 would disable the gates)",
             ));
         }
+        self.coulomb.validate()?;
         self.limits.validate("limits")
     }
 
@@ -186,6 +196,9 @@ pub struct RlsOutput {
     pub residual_mahalanobis_sq: f64,
     /// Which physical constraints the projection enforced this tick.
     pub projection: ProjectionFlags,
+    /// Identified Coulomb rolling-resistance coefficient c_rr = φ_c/m (0 unless
+    /// `coulomb.enabled`), dimensionless.
+    pub rolling_resistance_coeff: f64,
     /// What happened.
     pub status: RlsStatus,
 }
@@ -195,15 +208,17 @@ pub struct RlsOutput {
 pub struct WheelchairRls {
     cfg: WheelchairRlsConfig,
     phi: Phi,
-    p: Mat5,
-    p_cap: [f64; 5],
+    /// φ_c, kg.
+    coulomb_kg: f64,
+    p: Mat6,
+    p_cap: [f64; N],
     r: SMatrix<f64, 2, 2>,
     prev_speed: Option<Vector2<f64>>,
     wrench_integral: Vector2<f64>,
     interval_s: f64,
     gamma_prev: Option<Vector2<f64>>,
     interval_valid: bool,
-    y_f: Mat2x5,
+    y_f: Mat2x6,
     g_f: Vector2<f64>,
     filter_primed: bool,
     filter_age_s: f64,
@@ -217,8 +232,14 @@ impl WheelchairRls {
     pub fn new(cfg: WheelchairRlsConfig) -> Result<Self, EstimationError> {
         cfg.validate()?;
         let phi = Phi::from_column_slice(&cfg.initial_parameters);
-        let p_cap = cfg.initial_parameter_std.map(|s| s * s);
-        let p = Mat5::from_diagonal(&SVector::<f64, 5>::from_column_slice(&p_cap));
+        let mut p_cap = [0.0; N];
+        for (k, s) in cfg.initial_parameter_std.iter().enumerate() {
+            p_cap[k] = s * s;
+        }
+        if cfg.coulomb.enabled {
+            p_cap[5] = cfg.coulomb.initial_std_kg.powi(2);
+        }
+        let p = Mat6::from_diagonal(&SVector::<f64, N>::from_column_slice(&p_cap));
         let r = SMatrix::<f64, 2, 2>::new(
             cfg.residual_force_std_n.powi(2),
             0.0,
@@ -228,6 +249,11 @@ impl WheelchairRls {
         let mut rls = Self {
             cfg,
             phi,
+            coulomb_kg: if cfg.coulomb.enabled {
+                cfg.coulomb.initial_kg
+            } else {
+                0.0
+            },
             p,
             p_cap,
             r,
@@ -236,7 +262,7 @@ impl WheelchairRls {
             interval_s: 0.0,
             gamma_prev: None,
             interval_valid: false,
-            y_f: Mat2x5::zeros(),
+            y_f: Mat2x6::zeros(),
             g_f: Vector2::zeros(),
             filter_primed: false,
             filter_age_s: 0.0,
@@ -258,8 +284,8 @@ impl WheelchairRls {
         &self.phi
     }
 
-    /// The covariance P.
-    pub fn covariance(&self) -> &Mat5 {
+    /// The covariance P of [φ₁…φ₅, φ_c].
+    pub fn covariance(&self) -> &Mat6 {
         &self.p
     }
 
@@ -279,6 +305,11 @@ impl WheelchairRls {
             residual: [0.0; 2],
             residual_mahalanobis_sq: 0.0,
             projection,
+            rolling_resistance_coeff: if self.phi[0] > 0.0 {
+                self.coulomb_kg / self.phi[0]
+            } else {
+                0.0
+            },
             status,
         }
     }
@@ -361,11 +392,16 @@ impl WheelchairRls {
         let mid = 0.5 * (speed + prev);
         let acc = dq / delta;
         let gbar = self.wrench_integral / delta;
-        let y = regressor(
+        let y5 = regressor(
             WheelchairSpeed::from_vector(&mid),
             &acc,
             self.cfg.rear_track_m,
         );
+        let mut y = Mat2x6::zeros();
+        y.fixed_view_mut::<2, 5>(0, 0).copy_from(&y5);
+        if self.cfg.coulomb.enabled {
+            y[(0, 5)] = self.cfg.gravity_m_s2 * (mid[0] / self.cfg.coulomb.smoothing_m_s).tanh();
+        }
         self.restart_interval(speed);
         if !self.filter_primed {
             self.y_f = y;
@@ -387,7 +423,9 @@ impl WheelchairRls {
 
     fn update(&mut self) -> RlsOutput {
         let yf = self.y_f;
-        let e = self.g_f - yf * self.phi;
+        let theta =
+            SVector::<f64, N>::from_fn(|k, _| if k < 5 { self.phi[k] } else { self.coulomb_kg });
+        let e = self.g_f - yf * theta;
         let ypy = yf * self.p * yf.transpose();
         let Some(chol_gate) = (self.r + ypy).cholesky() else {
             return self.finish(RlsStatus::NumericalFailure);
@@ -408,7 +446,8 @@ impl WheelchairRls {
             }
         }
         self.residual_rejections = 0;
-        let lambda = if (0..5).all(|k| self.p[(k, k)] < self.p_cap[k]) {
+        let active = if self.cfg.coulomb.enabled { N } else { 5 };
+        let lambda = if (0..active).all(|k| self.p[(k, k)] < self.p_cap[k]) {
             self.cfg.forgetting_factor
         } else {
             1.0
@@ -417,16 +456,27 @@ impl WheelchairRls {
         let Some(chol) = s.cholesky() else {
             return self.finish(RlsStatus::NumericalFailure);
         };
-        let pyt: SMatrix<f64, 5, 2> = self.p * yf.transpose();
-        let k: SMatrix<f64, 5, 2> = chol.solve(&pyt.transpose()).transpose();
-        let phi_new = self.phi + k * e;
+        let pyt: SMatrix<f64, N, 2> = self.p * yf.transpose();
+        let k: SMatrix<f64, N, 2> = chol.solve(&pyt.transpose()).transpose();
+        let theta_new = theta + k * e;
         let p_new = (self.p - k * s * k.transpose()) / lambda;
-        if !(phi_new.iter().all(|v| v.is_finite()) && p_new.iter().all(|v| v.is_finite())) {
+        if !(theta_new.iter().all(|v| v.is_finite()) && p_new.iter().all(|v| v.is_finite())) {
             return self.finish(RlsStatus::NumericalFailure);
         }
-        let mut phi = phi_new;
+        let mut phi = Phi::new(
+            theta_new[0],
+            theta_new[1],
+            theta_new[2],
+            theta_new[3],
+            theta_new[4],
+        );
         let projection = project(&mut phi, &self.cfg.bounds);
         self.phi = phi;
+        self.coulomb_kg = if self.cfg.coulomb.enabled {
+            theta_new[5].clamp(0.0, self.cfg.coulomb.max_coefficient * phi[0].max(0.0))
+        } else {
+            0.0
+        };
         self.p = 0.5 * (p_new + p_new.transpose());
         let mut out = self.output(RlsStatus::Updated, projection);
         out.residual = out_residual;

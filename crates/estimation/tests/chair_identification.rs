@@ -32,7 +32,7 @@ struct Options {
     wrench_delay_s: f64,
     /// hand over the mean of 10 noisy 1 kHz samples, flagged as an interval mean
     interval_mean: bool,
-    /// the EKF identifies a Coulomb term (our extension)
+    /// both estimators identify a Coulomb term (our extension)
     coulomb: bool,
     seed: u64,
 }
@@ -57,6 +57,8 @@ struct Run {
     /// the EKF's c_rr
     ekf_crr: Vec<f64>,
     rls: Vec<ParameterEstimate>,
+    /// the RLS's c_rr
+    rls_crr: Vec<f64>,
 }
 
 fn simulate(preset: &str, o: Options) -> Run {
@@ -90,6 +92,10 @@ fn simulate(preset: &str, o: Options) -> Run {
     let mut rls = WheelchairRls::new(WheelchairRlsConfig {
         rear_track_m,
         wrench_sampling: sampling,
+        coulomb: attendant_estimation::ekf::CoulombConfig {
+            enabled: o.coulomb,
+            ..Default::default()
+        },
         ..Default::default()
     })
     .expect("rls");
@@ -100,6 +106,7 @@ fn simulate(preset: &str, o: Options) -> Run {
         ekf: Vec::with_capacity(n),
         ekf_crr: Vec::with_capacity(n),
         rls: Vec::with_capacity(n),
+        rls_crr: Vec::with_capacity(n),
     };
     for _ in 0..n {
         let input = sim.input();
@@ -109,6 +116,7 @@ fn simulate(preset: &str, o: Options) -> Run {
         run.ekf.push(e.parameters);
         run.ekf_crr.push(e.rolling_resistance_coeff);
         run.rls.push(r.parameters);
+        run.rls_crr.push(r.rolling_resistance_coeff);
         sim.advance(DT_S, 5);
     }
     run
@@ -290,10 +298,10 @@ fn coulomb_rolling_resistance_is_absorbed_by_sigma() {
     }
 }
 
-/// With the Coulomb term in its model (`CoulombConfig::enabled`) the EKF separates the truth
-/// model's Coulomb rolling resistance (c_rr = 0.01) from the viscous bearing friction: c_rr is
-/// recovered and the mass no longer carries the mismatch. Without it (the paper's model) the
-/// same data bias the mass (printed for comparison, asserted larger).
+/// With the Coulomb term in their model (`CoulombConfig::enabled`) both estimators separate the
+/// truth model's Coulomb rolling resistance (c_rr = 0.01) from the viscous bearing friction:
+/// c_rr is recovered and the mass no longer carries the mismatch. Without it (the paper's
+/// model) the same data bias the mass (printed for comparison).
 #[test]
 fn coulomb_rolling_resistance_is_identified_when_modelled() {
     let c_rr = 0.01;
@@ -305,34 +313,42 @@ fn coulomb_rolling_resistance_is_identified_when_modelled() {
             };
             let with = simulate(preset, Options { coulomb: true, ..o });
             let without = simulate(preset, o);
-            let e = summarize(&format!("{preset} EKF+Coulomb s{seed}"), &with, &with.ekf);
-            let p = summarize(
-                &format!("{preset} EKF paper s{seed}"),
-                &without,
-                &without.ekf,
-            );
-            let tail = with.ekf_crr.len() - (10.0 / DT_S) as usize;
-            let crr = with.ekf_crr[tail..].iter().sum::<f64>() / (with.ekf_crr.len() - tail) as f64;
-            eprintln!(
-                "{preset} seed {seed}: c_rr {crr:.5} (truth {c_rr}); |mass error| {:.2} % with the Coulomb term, {:.2} % without",
-                100.0 * e.mass_err.abs(),
-                100.0 * p.mass_err.abs()
-            );
-            assert!(
-                (crr / c_rr - 1.0).abs() < 0.15,
-                "{preset} seed {seed}: c_rr {crr}"
-            );
-            assert!(
-                e.mass_err.abs() < 0.02 && e.mass_err_worst_tail < 0.03,
-                "{preset} seed {seed}: mass error {} (worst {})",
-                e.mass_err,
-                e.mass_err_worst_tail
-            );
-            assert!(
-                e.mass_settle_5_s.unwrap_or(f64::INFINITY) < 30.0,
-                "{preset} seed {seed}: within 5 % only from {:?}",
-                e.mass_settle_5_s
-            );
+            let tail_mean = |x: &[f64]| {
+                let tail = x.len() - (10.0 / DT_S) as usize;
+                x[tail..].iter().sum::<f64>() / (x.len() - tail) as f64
+            };
+            for (name, est, crr, paper) in [
+                ("EKF", &with.ekf, &with.ekf_crr, &without.ekf),
+                ("RLS", &with.rls, &with.rls_crr, &without.rls),
+            ] {
+                let e = summarize(&format!("{preset} {name}+Coulomb s{seed}"), &with, est);
+                let p = summarize(&format!("{preset} {name} paper s{seed}"), &without, paper);
+                let crr = tail_mean(crr);
+                eprintln!(
+                    "{preset} seed {seed} {name}: c_rr {crr:.5} (truth {c_rr}); |mass error| {:.2} % with the Coulomb term, {:.2} % without; within 5 % from {:?} s",
+                    100.0 * e.mass_err.abs(),
+                    100.0 * p.mass_err.abs(),
+                    e.mass_settle_5_s
+                );
+                assert!(
+                    (crr / c_rr - 1.0).abs() < 0.15,
+                    "{preset} seed {seed} {name}: c_rr {crr}"
+                );
+                assert!(
+                    e.mass_err.abs() < 0.02 && e.mass_err_worst_tail < 0.03,
+                    "{preset} seed {seed} {name}: mass error {} (worst {})",
+                    e.mass_err,
+                    e.mass_err_worst_tail
+                );
+                // the RLS low-passes its regressor (0.15 Hz) and is slower: within 5 % from
+                // 6–62 s here
+                let settle_limit = if name == "EKF" { 30.0 } else { 90.0 };
+                assert!(
+                    e.mass_settle_5_s.unwrap_or(f64::INFINITY) < settle_limit,
+                    "{preset} seed {seed} {name}: within 5 % only from {:?}",
+                    e.mass_settle_5_s
+                );
+            }
         }
     }
 }

@@ -124,6 +124,8 @@ impl Identification {
                 let o = e.step(&input, dt);
                 (o.parameters.phi, o.mass_relative_std())
             }
+            // the RLS runs the paper's model and is not gated: it is the comparison, and its
+            // priming (5τ = 5.3 s) holds φ₀ anyway (docs/estimation.md §2)
             ChairEstimator::Rls(r) => (r.step(&input, dt).parameters.phi, 0.0),
         };
         // an unconverged estimate is not handed to the controller (it keeps the last one it

@@ -82,7 +82,8 @@ fn rms(x: impl Iterator<Item = f64>) -> f64 {
 /// Regression: with the paper's quasi-static estimator the arms' own inertia (they accelerate
 /// with the chair, the torque sensors feel it) was read as a handle force — the error regressed
 /// on the chair's acceleration with 15.5 kg, RMS 3.1 N, and the identified mass carried it.
-/// With the joint and ball-centre accelerations in the estimator: RMS 0.99 N, slope −0.03 kg.
+/// With the joint and ball-centre accelerations in the estimator (and the EKF's Coulomb term and
+/// publication gate, which change the run): RMS 0.92–1.13 N, slope −0.96 … 0.25 kg.
 #[test]
 fn regression_arm_inertia_was_read_as_handle_force() {
     for v in Variant::ALL {

@@ -142,24 +142,13 @@ criterion_main!(benches);
 /// The identification half of the tick: both arms' wrench estimators (run at 1 kHz, so ten per
 /// pushing tick) and one EKF step.
 fn identification(c: &mut Criterion) {
-    use attendant_estimation::chair::{ChairInput, WrenchSampling};
+    use attendant_estimation::chair::WrenchSampling;
     use attendant_estimation::ekf::{WheelchairEkf, WheelchairEkfConfig};
     use attendant_estimation::wrench::{WrenchEstimator, WrenchEstimatorConfig, WrenchInput};
     use attendant_model::robot::{RobotDescription, Side};
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let robot = RobotDescription::load(&root.join("config/robot/ballbot.toml")).expect("robot");
     let posture = [0.06, 0.18, -0.37, 1.32, -0.04, 0.32, 0.11];
-    let mut wrench = WrenchEstimator::new(
-        WrenchEstimatorConfig {
-            window_samples: 10,
-            base_acceleration_compensation: true,
-            ..Default::default()
-        },
-        &robot,
-        Side::Left,
-        &posture,
-    )
-    .expect("wrench");
     let mut frame = attendant_interface::SensorFrame::default();
     frame.arms.valid = true;
     frame.imu.valid = true;
@@ -167,16 +156,43 @@ fn identification(c: &mut Criterion) {
     frame.arms.value.tau_n_m = [[1.0, 20.0, 0.5, 8.0, 0.1, 1.0, 0.0]; 2];
     frame.ball.valid = true;
     let input = WrenchInput::from_sensor_frame(&frame, Side::Left, robot.ball.radius_m);
-    c.bench_function("wrench_estimator_step_one_arm", |b| {
-        b.iter(|| black_box(wrench.step(black_box(&input), 0.001)))
-    });
-    let mut ekf = WheelchairEkf::new(WheelchairEkfConfig {
-        wrench_sampling: WrenchSampling::IntervalMean,
-        ..Default::default()
-    })
-    .expect("ekf");
+    // the paper's quasi-static estimator, and the runner's (joint + ball-centre accelerations)
+    for (label, compensated) in [("quasi_static", false), ("compensated", true)] {
+        let mut wrench = WrenchEstimator::new(
+            WrenchEstimatorConfig {
+                window_samples: 10,
+                acceleration_compensation: compensated,
+                base_acceleration_compensation: compensated,
+                ..Default::default()
+            },
+            &robot,
+            Side::Left,
+            &posture,
+        )
+        .expect("wrench");
+        c.bench_function(&format!("wrench_estimator_step_one_arm_{label}"), |b| {
+            b.iter(|| black_box(wrench.step(black_box(&input), 0.001)))
+        });
+    }
+    for (label, coulomb) in [("paper", false), ("coulomb", true)] {
+        let mut ekf = WheelchairEkf::new(WheelchairEkfConfig {
+            wrench_sampling: WrenchSampling::IntervalMean,
+            coulomb: attendant_estimation::ekf::CoulombConfig {
+                enabled: coulomb,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .expect("ekf");
+        ekf_bench(c, &format!("ekf_step_with_measurement_{label}"), &mut ekf);
+    }
+}
+
+fn ekf_bench(c: &mut Criterion, name: &str, ekf: &mut attendant_estimation::ekf::WheelchairEkf) {
+    use attendant_estimation::chair::ChairInput;
+    use attendant_interface::ChairTracking;
     let mut k = 0u64;
-    c.bench_function("ekf_step_with_measurement", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             k += 1;
             let t = k as f64 * 0.01;

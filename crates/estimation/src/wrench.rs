@@ -366,29 +366,30 @@ impl WrenchEstimator {
         } else {
             Vector3::zeros()
         };
-        let Ok(()) = self.chain.model.bias_forces_on_accelerating_base(
-            &mut self.chain.data,
-            &self.chain.q,
-            &self.chain.v,
-            &base_acceleration,
-        ) else {
+        // [M q̈ + h]_a in one RNEA pass (q̈ = 0 without acceleration compensation)
+        let done = if self.cfg.acceleration_compensation {
+            self.chain.model.rnea_on_accelerating_base(
+                &mut self.chain.data,
+                &self.chain.q,
+                &self.chain.v,
+                &self.accel,
+                &base_acceleration,
+            )
+        } else {
+            self.chain.model.bias_forces_on_accelerating_base(
+                &mut self.chain.data,
+                &self.chain.q,
+                &self.chain.v,
+                &base_acceleration,
+            )
+        };
+        let Ok(()) = done else {
             return self.held(WrenchStatus::EstimateOutOfRange);
         };
         // r = [M q̈]_a + h_a − τ_m
         let mut r = Vec7::zeros();
         for k in 0..ARM_JOINTS {
             r[k] = self.chain.data.tau[self.chain.arm_index[k]] - input.tau_measured_n_m[k];
-        }
-        if self.cfg.acceleration_compensation {
-            self.chain.model.crba(&mut self.chain.data);
-            for k in 0..ARM_JOINTS {
-                let row = self.chain.arm_index[k];
-                let mut s = 0.0;
-                for c in 0..ARM_MODEL_DOF {
-                    s += self.chain.data.mass_matrix[(row, c)] * self.accel[c];
-                }
-                r[k] += s;
-            }
         }
         self.chain
             .model

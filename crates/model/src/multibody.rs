@@ -594,11 +594,28 @@ impl MultibodyModel {
         v: &[f64],
         a: &[f64],
     ) -> Result<(), DimensionError> {
+        self.rnea_on_accelerating_base(data, q, v, a, &Vector3::zeros())
+    }
+
+    /// [`Self::rnea`] with the base translating with linear acceleration
+    /// `base_acceleration_m_s2` (world axes, m/s²), as
+    /// [`Self::bias_forces_on_accelerating_base`]: `τ = M(q) q̈ + h(q, q̇; a_base − g)`.
+    pub fn rnea_on_accelerating_base(
+        &self,
+        data: &mut MultibodyData,
+        q: &[f64],
+        v: &[f64],
+        a: &[f64],
+        base_acceleration_m_s2: &Vector3<f64>,
+    ) -> Result<(), DimensionError> {
         self.check(v)?;
         self.check(a)?;
         self.forward_kinematics(data, q)?;
         // gravity as a fictitious base acceleration
-        let base_acc = stack(&Vector3::zeros(), &(-self.gravity_m_s2));
+        let base_acc = stack(
+            &Vector3::zeros(),
+            &(base_acceleration_m_s2 - self.gravity_m_s2),
+        );
         for (i, b) in self.bodies.iter().enumerate() {
             let (vp, ap) = b.parent.map_or((Vector6::zeros(), base_acc), |p| {
                 (data.velocity[p], data.acceleration[p])

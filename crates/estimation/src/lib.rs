@@ -5,6 +5,8 @@
 //! - [`WheelchairEkf`]: the EKF of Eq. 11–12 (with Eq. 12's missing `M⁻¹` restored) on the
 //!   chair's pose, speeds and parameters `φ = [m, m p_x, m p_y, I_O, σ]`.
 //! - [`WheelchairRls`]: recursive least squares on the regressor `Y(q̇, q̈) φ = Γ`.
+//! - [`ChairIdentification`]: the three composed as the pushing controller consumes them (both
+//!   arms' wrenches → the handle wrench → EKF or RLS → a gate on the EKF's confidence).
 //!
 //! Every estimator is pure: `new(config) -> Result<Self, EstimationError>`,
 //! `step(&mut self, &input, dt_s) -> output`; no I/O, no clock, no heap allocation in `step`,
@@ -14,6 +16,7 @@
 pub mod chair;
 pub mod ekf;
 pub mod error;
+pub mod identification;
 pub mod moving_average;
 pub mod physical;
 pub mod rls;
@@ -22,6 +25,9 @@ pub mod wrench;
 pub use chair::{ChairInput, InputLimits, TrackerNoise, WrenchSampling};
 pub use ekf::{EkfOutput, EkfStatus, Integrator, WheelchairEkf, WheelchairEkfConfig};
 pub use error::EstimationError;
+pub use identification::{
+    ChairEstimatorKind, ChairIdentification, IdentificationConfig, IdentificationOutput,
+};
 pub use physical::{ParameterEstimate, PhysicalBounds, ProjectionFlags};
 pub use rls::{RlsOutput, RlsStatus, WheelchairRls, WheelchairRlsConfig};
 pub use wrench::{

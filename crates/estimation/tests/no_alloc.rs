@@ -110,3 +110,59 @@ fn rls_step_does_not_allocate() {
     assert!(last.expect("ran").parameters.mass_kg.is_finite());
     assert_eq!(info.count_total, 0, "{info:?}");
 }
+
+/// The whole identification pipeline (both arms' compensated wrench estimators per frame, the
+/// EKF with its Coulomb state or the RLS per tick, the gate) allocates nothing after `new`.
+#[test]
+fn identification_pipeline_does_not_allocate() {
+    use attendant_estimation::{ChairEstimatorKind, ChairIdentification, IdentificationConfig};
+    use attendant_interface::SensorFrame;
+    use attendant_model::wheelchair::WheelchairModel;
+    let robot = RobotDescription::load(&support::repo_root().join("config/robot/ballbot.toml"))
+        .expect("robot");
+    let chair = WheelchairModel::new(
+        chair_config("occupied", 0.01),
+        attendant_model::STANDARD_GRAVITY_M_S2,
+    )
+    .expect("chair");
+    for kind in [ChairEstimatorKind::Ekf, ChairEstimatorKind::Rls] {
+        let mut cfg = IdentificationConfig {
+            estimator: kind,
+            ..Default::default()
+        };
+        cfg.wrench.acceleration_compensation = true;
+        cfg.wrench.base_acceleration_compensation = true;
+        cfg.wrench.window_samples = 10;
+        cfg.ekf.coulomb.enabled = true;
+        let mut id =
+            ChairIdentification::new(cfg, &robot, &[POSTURE; 2], &chair).expect("identification");
+        let mut frame = SensorFrame::default();
+        frame.imu.valid = true;
+        frame.arms.valid = true;
+        frame.ball.valid = true;
+        frame.chair.valid = true;
+        frame.arms.value.q_rad = [POSTURE; 2];
+        frame.arms.value.tau_n_m = [[0.5, 8.0, 0.3, 3.0, 0.1, 0.2, 0.0]; 2];
+        id.step_arms(&frame, 1e-3);
+        let _ = id.tick(&frame, 0.01);
+        let mut last = None;
+        let info = allocation_counter::measure(|| {
+            for k in 0..2000u32 {
+                let t = f64::from(k) * 1e-3;
+                frame.time_s = t;
+                frame.ball.value.ball_rel_x_rate_rad_s = 0.5 * t;
+                frame.arms.value.tau_n_m[0][1] = 8.0 + (3.0 * t).sin();
+                frame.arms.valid = k % 97 != 0;
+                id.step_arms(&frame, 1e-3);
+                if k % 10 == 0 {
+                    frame.chair.stamp_s = t;
+                    frame.chair.value.forward_m_s = 0.1 * t;
+                    frame.chair.value.x_i_m = 0.05 * t * t;
+                    last = Some(id.tick(&frame, 0.01));
+                }
+            }
+        });
+        assert!(last.expect("ran").wrench_w.iter().all(|v| v.is_finite()));
+        assert_eq!(info.count_total, 0, "{kind:?}: {info:?}");
+    }
+}

@@ -411,6 +411,20 @@ fn configs_name_the_offending_field() {
         WheelchairRls::new(r).err().map(field),
         Some("limits.max_gap_s".into())
     );
+    let id = attendant_estimation::IdentificationConfig {
+        publish_mass_relative_std: 0.0,
+        ..Default::default()
+    };
+    assert_eq!(
+        id.validate().map_err(|e| e.field),
+        Err("publish_mass_relative_std".into())
+    );
+    let mut id = attendant_estimation::IdentificationConfig::default();
+    id.ekf.coulomb.smoothing_m_s = -1.0;
+    assert_eq!(
+        id.validate().map_err(|e| e.field),
+        Err("coulomb.smoothing_m_s".into())
+    );
     let w = WrenchEstimatorConfig {
         window_samples: 0,
         ..Default::default()
@@ -488,4 +502,53 @@ fn ekf_handles_the_heading_wrap() {
     );
     assert!(crossed, "the test must cross ±π");
     assert!(worst < 0.01 && rejected == 0);
+}
+
+/// The identification pipeline on garbage: NaN torques, rates and tracker values, a dropped
+/// chair tracker, absurd time steps. Nothing panics, the wrench it hands on stays finite, and
+/// nothing is published to the controller before the EKF has converged.
+#[test]
+fn identification_pipeline_survives_bad_frames_and_publishes_nothing_unconverged() {
+    use attendant_estimation::{ChairIdentification, IdentificationConfig};
+    use attendant_interface::SensorFrame;
+
+    use attendant_model::wheelchair::WheelchairModel;
+    let robot = RobotDescription::load(&support::repo_root().join("config/robot/ballbot.toml"))
+        .expect("robot");
+    let chair = WheelchairModel::new(
+        chair_config("empty", 0.01),
+        attendant_model::STANDARD_GRAVITY_M_S2,
+    )
+    .expect("chair");
+    let mut cfg = IdentificationConfig::default();
+    cfg.wrench.acceleration_compensation = true;
+    cfg.wrench.base_acceleration_compensation = true;
+    cfg.ekf.coulomb.enabled = true;
+    let mut id = ChairIdentification::new(cfg, &robot, &[POSTURE; 2], &chair).expect("id");
+    let mut frame = SensorFrame::default();
+    frame.imu.valid = true;
+    frame.arms.valid = true;
+    frame.ball.valid = true;
+    frame.chair.valid = true;
+    frame.arms.value.q_rad = [POSTURE; 2];
+    for k in 0..300u32 {
+        let t = f64::from(k) * 0.01;
+        frame.chair.stamp_s = t;
+        frame.arms.value.tau_n_m[0][k as usize % 7] = match k % 4 {
+            0 => f64::NAN,
+            1 => 1e300,
+            _ => 1.0,
+        };
+        frame.imu.value.lean_x_rate_rad_s = if k % 5 == 0 { f64::INFINITY } else { 0.0 };
+        frame.chair.value.forward_m_s = if k % 7 == 0 { f64::NAN } else { 0.1 };
+        frame.chair.valid = k % 11 != 0;
+        let dt = if k % 13 == 0 { f64::NAN } else { 0.01 };
+        id.step_arms(&frame, if k % 17 == 0 { -1.0 } else { 1e-3 });
+        let out = id.tick(&frame, dt);
+        assert!(
+            out.wrench_w.iter().all(|v| v.is_finite()),
+            "tick {k}: {out:?}"
+        );
+        assert!(out.published.is_none(), "tick {k}: published {out:?}");
+    }
 }

@@ -67,84 +67,8 @@ pub struct Runner {
     /// The pushing controller's input, when it ran in the last step.
     pushing_in: Option<attendant_control::pushing::PushingControllerInput>,
     params: attendant_model::wheelchair::InertialParameters,
-    identification: Option<Identification>,
+    identification: Option<attendant_estimation::identification::ChairIdentification>,
 }
-
-/// Online identification (Sec. III-B): the end-effector wrench estimators of both arms at the
-/// joint-sensor rate (moving average over one pushing tick), and the EKF or RLS at 100 Hz.
-#[derive(Debug)]
-struct Identification {
-    wrench: [attendant_estimation::wrench::WrenchEstimator; 2],
-    estimator: ChairEstimator,
-    chair: attendant_model::wheelchair::WheelchairModel,
-    last_stamp_s: f64,
-    last_wrench: [f64; 2],
-    ball_radius_m: f64,
-}
-
-#[derive(Debug)]
-enum ChairEstimator {
-    Ekf(Box<attendant_estimation::ekf::WheelchairEkf>),
-    Rls(Box<attendant_estimation::rls::WheelchairRls>),
-}
-
-impl Identification {
-    /// One pushing tick: the handle wrench from the filtered end-effector forces, then the
-    /// estimator; returns φ̂ if it is physical.
-    fn tick(
-        &mut self,
-        frame: &SensorFrame,
-        dt: f64,
-    ) -> Option<attendant_model::wheelchair::InertialParameters> {
-        use attendant_model::wheelchair::{HandleWrench, InertialParameters};
-        use nalgebra::{Vector2, Vector5};
-        let theta = frame.chair.value.heading_rad;
-        let (sn, cs) = theta.sin_cos();
-        // the force the robot applies on a handle is minus the force the handle applies on the hand
-        let to_w = |f: [f64; 3]| Vector2::new(-(cs * f[0] + sn * f[1]), -(-sn * f[0] + cs * f[1]));
-        let wl = self.wrench[0].last_output().force_filtered_o_n;
-        let wr = self.wrench[1].last_output().force_filtered_o_n;
-        let g = self.chair.generalized_wrench(&HandleWrench {
-            left_force_w_n: to_w(wl),
-            right_force_w_n: to_w(wr),
-            moment_n_m: 0.0,
-        });
-        self.last_wrench = [g[0], g[1]];
-        let fresh = frame.chair.valid && frame.chair.stamp_s > self.last_stamp_s;
-        if fresh {
-            self.last_stamp_s = frame.chair.stamp_s;
-        }
-        let input = attendant_estimation::chair::ChairInput {
-            force_x_w_n: g[0],
-            moment_z_n_m: g[1],
-            tracking: fresh.then_some(frame.chair.value),
-        };
-        let (phi, rel_std) = match &mut self.estimator {
-            ChairEstimator::Ekf(e) => {
-                let o = e.step(&input, dt);
-                (o.parameters.phi, o.mass_relative_std())
-            }
-            // the RLS runs the paper's model and is not gated: it is the comparison, and its
-            // priming (5τ = 5.3 s) holds φ₀ anyway (docs/estimation.md §2)
-            ChairEstimator::Rls(r) => (r.step(&input, dt).parameters.phi, 0.0),
-        };
-        // an unconverged estimate is not handed to the controller (it keeps the last one it
-        // had, initially φ₀)
-        if rel_std.is_nan() || rel_std > EKF_PUBLISH_MASS_RELATIVE_STD {
-            return None;
-        }
-        let p = InertialParameters::from_vector(&Vector5::from(phi));
-        p.is_physical().then_some(p)
-    }
-}
-
-/// The EKF's estimate reaches the pushing controller only once its mass 1σ is below this
-/// fraction of the estimate. Without it the controller acted on the estimate from the first
-/// tick: with seed 21 (the experiments' seed) the empty chair's m̂ rose from φ₀'s 60 kg to 85 kg
-/// as the first step began and the baseline drove the chair in a ±1.2 m/s oscillation for 4 s;
-/// with 0.1 no run of 13 seeds × 3 formulations × 2 chairs exceeded 0.49 m/s
-/// (`docs/estimation.md` §2).
-pub const EKF_PUBLISH_MASS_RELATIVE_STD: f64 = 0.1;
 
 /// The paper's initial parameter guess φ₀ = [60, 0, 0, 30, 0.001] (Sec. III-B).
 pub const PAPER_PHI0: attendant_model::wheelchair::InertialParameters =
@@ -252,64 +176,51 @@ impl Runner {
                                 reason: e.to_string(),
                             }
                         };
-                        let wrench = [
-                            attendant_estimation::wrench::WrenchEstimator::new(
-                                wcfg,
-                                &sc.robot,
-                                attendant_model::robot::Side::Left,
-                                &posture[1],
-                            )
-                            .map_err(err)?,
-                            attendant_estimation::wrench::WrenchEstimator::new(
-                                wcfg,
-                                &sc.robot,
-                                attendant_model::robot::Side::Right,
-                                &posture[0],
-                            )
-                            .map_err(err)?,
-                        ];
                         let rear = chair.config().geometry.rear_track_m;
                         let g = sc.robot.config.gravity_m_s2;
-                        let estimator = if sc.file.parameters
-                            == crate::scenario::ParameterSource::Ekf
-                        {
-                            ChairEstimator::Ekf(Box::new(
-                                attendant_estimation::ekf::WheelchairEkf::new(attendant_estimation::ekf::WheelchairEkfConfig {
-                                    rear_track_m: rear,
-                                    gravity_m_s2: g,
-                                    wrench_sampling: attendant_estimation::chair::WrenchSampling::IntervalMean,
-                                    bounds,
-                                    // the chair's rolling resistance is mostly Coulomb: without the
-                                    // term the occupied chair's mass came out 4.4–5.9 kg high (13
-                                    // seeds) and one baseline run fell (docs/estimation.md §2)
-                                    coulomb: attendant_estimation::ekf::CoulombConfig {
-                                        enabled: true,
-                                        ..Default::default()
-                                    },
+                        let cfg = attendant_estimation::identification::IdentificationConfig {
+                            wrench: wcfg,
+                            estimator: if sc.file.parameters
+                                == crate::scenario::ParameterSource::Ekf
+                            {
+                                attendant_estimation::identification::ChairEstimatorKind::Ekf
+                            } else {
+                                attendant_estimation::identification::ChairEstimatorKind::Rls
+                            },
+                            ekf: attendant_estimation::ekf::WheelchairEkfConfig {
+                                rear_track_m: rear,
+                                gravity_m_s2: g,
+                                wrench_sampling:
+                                    attendant_estimation::chair::WrenchSampling::IntervalMean,
+                                bounds,
+                                // the chair's rolling resistance is mostly Coulomb: without the
+                                // term the occupied chair's mass came out 4.4–5.9 kg high (13
+                                // seeds) and one baseline run fell (docs/estimation.md §2)
+                                coulomb: attendant_estimation::ekf::CoulombConfig {
+                                    enabled: true,
                                     ..Default::default()
-                                })
-                                .map_err(err)?,
-                            ))
-                        } else {
-                            ChairEstimator::Rls(Box::new(
-                                attendant_estimation::rls::WheelchairRls::new(attendant_estimation::rls::WheelchairRlsConfig {
-                                    rear_track_m: rear,
-                                    gravity_m_s2: g,
-                                    wrench_sampling: attendant_estimation::chair::WrenchSampling::IntervalMean,
-                                    bounds,
-                                    ..Default::default()
-                                })
-                                .map_err(err)?,
-                            ))
+                                },
+                                ..Default::default()
+                            },
+                            // the RLS runs the paper's model: it is the comparison
+                            rls: attendant_estimation::rls::WheelchairRlsConfig {
+                                rear_track_m: rear,
+                                gravity_m_s2: g,
+                                wrench_sampling:
+                                    attendant_estimation::chair::WrenchSampling::IntervalMean,
+                                bounds,
+                                ..Default::default()
+                            },
+                            // the EKF's estimate reaches the controller once its mass 1σ is
+                            // below 10 % (docs/estimation.md §2)
+                            ..Default::default()
                         };
-                        Some(Identification {
-                            wrench,
-                            estimator,
-                            chair: chair.clone(),
-                            last_stamp_s: f64::NEG_INFINITY,
-                            last_wrench: [0.0; 2],
-                            ball_radius_m: sc.robot.ball.radius_m,
-                        })
+                        Some(
+                            attendant_estimation::identification::ChairIdentification::new(
+                                cfg, &sc.robot, &posture, chair,
+                            )
+                            .map_err(err)?,
+                        )
                     }
                     _ => None,
                 };
@@ -401,7 +312,9 @@ impl Runner {
     /// The identification's last handle wrench Γ = [F_x, τ_z] in {W} from the estimated
     /// end-effector forces (None without identification).
     pub fn estimated_chair_wrench(&self) -> Option<[f64; 2]> {
-        self.identification.as_ref().map(|id| id.last_wrench)
+        self.identification
+            .as_ref()
+            .map(|id| id.last_output().wrench_w)
     }
 
     /// Whether the parameters are identified online (EKF or RLS).
@@ -462,14 +375,7 @@ impl Runner {
         let t = frame.time_s;
         self.pushing_in = None;
         if let Some(id) = self.identification.as_mut() {
-            for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
-                let input = attendant_estimation::wrench::WrenchInput::from_sensor_frame(
-                    &frame,
-                    *side,
-                    id.ball_radius_m,
-                );
-                id.wrench[s].step(&input, self.sim.config().dt_s);
-            }
+            id.step_arms(&frame, self.sim.config().dt_s);
         }
         if (self.source.is_some() || self.pushing.is_some()) && t + 1e-9 >= self.next_command_s {
             let dt = 1.0 / self.command_rate_hz;
@@ -477,7 +383,7 @@ impl Runner {
             let incoming = self.source.as_mut().and_then(|src| src.poll(t));
             self.shaped = self.shaper.step(t, incoming, dt);
             if let Some(id) = self.identification.as_mut() {
-                if let Some(p) = id.tick(&frame, dt) {
+                if let Some(p) = id.tick(&frame, dt).published {
                     self.params = p;
                 }
             }

@@ -182,7 +182,7 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
 /// over 13 seeds (baseline / constrained / MPC; 4.7 / 5.2 / 5.7 kg over seeds 1–6) — and the
 /// baseline fell with seed 11. With the EKF's Coulomb term: 2.4 / 3.8 / 3.2 kg over 13 seeds,
 /// 2.9 / 4.5 / 2.8 kg over these 7, no fall; with the publication gate as well
-/// (`EKF_PUBLISH_MASS_RELATIVE_STD`) 3.3 / 4.3 / 3.9 kg over these 7 (docs/estimation.md §2).
+/// (`IdentificationConfig::publish_mass_relative_std`) 3.3 / 4.3 / 3.9 kg over these 7 (docs/estimation.md §2).
 /// The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
 fn check_occupied_mass_over_seeds(v: Variant) {
     let runs = occupied_mass_over_seeds(v);
@@ -220,7 +220,7 @@ fn regression_coulomb_resistance_was_read_as_mass_mpc() {
 /// Regression: the controller used the EKF's estimate from the first tick; with seed 21 (the
 /// experiments' seed) the empty chair's m̂ rose from φ₀'s 60 kg to 85 kg as the first step
 /// began and the baseline drove the chair in a ±1.2 m/s oscillation for 4 s. The estimate now
-/// reaches the controller once its mass 1σ is below 10 % (`EKF_PUBLISH_MASS_RELATIVE_STD`).
+/// reaches the controller once its mass 1σ is below 10 % (`IdentificationConfig::publish_mass_relative_std`).
 #[test]
 fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");

@@ -1,0 +1,211 @@
+//! Online identification as the pushing controller consumes it (Sec. III-B): both arms' wrench
+//! estimators at the joint-sensor rate, the handle wrench in {W}, the chair estimator (EKF or
+//! RLS) at the pushing rate, and the gate that keeps an unconverged estimate from the controller.
+//! The simulation runner and the onboard binary share this, so both identify the same way.
+//!
+//! Per sensor frame call [`ChairIdentification::step_arms`]; per pushing tick
+//! [`ChairIdentification::tick`], which returns the parameters the controller should use (or
+//! `None`: keep the last ones, initially φ₀). Pure: no I/O, no clock, no heap allocation after
+//! `new` (counted in `tests/no_alloc.rs`), no panic on any input.
+
+use attendant_interface::{ARM_JOINTS, SensorFrame};
+use attendant_model::FieldError;
+use attendant_model::robot::{RobotDescription, Side};
+use attendant_model::wheelchair::{HandleWrench, InertialParameters, WheelchairModel};
+use nalgebra::{Vector2, Vector5};
+use serde::{Deserialize, Serialize};
+
+use crate::chair::ChairInput;
+use crate::ekf::{WheelchairEkf, WheelchairEkfConfig};
+use crate::error::EstimationError;
+use crate::rls::{WheelchairRls, WheelchairRlsConfig};
+use crate::wrench::{WrenchEstimator, WrenchEstimatorConfig, WrenchInput};
+
+/// Which estimator identifies the chair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChairEstimatorKind {
+    /// [`WheelchairEkf`].
+    Ekf,
+    /// [`WheelchairRls`].
+    Rls,
+}
+
+/// Configuration of [`ChairIdentification`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdentificationConfig {
+    /// Both arms' wrench estimators (`window_samples` typically one pushing tick of frames).
+    pub wrench: WrenchEstimatorConfig,
+    /// Which chair estimator runs.
+    pub estimator: ChairEstimatorKind,
+    /// The EKF's configuration (used when `estimator = ekf`).
+    pub ekf: WheelchairEkfConfig,
+    /// The RLS's configuration (used when `estimator = rls`).
+    pub rls: WheelchairRlsConfig,
+    /// The estimate reaches the controller only while the EKF's mass 1σ is at most this
+    /// fraction of the estimate (the RLS is not gated: its 5τ priming holds φ₀ anyway).
+    /// Typical 0.05–0.2; `inf` disables the gate. Default 0.1.
+    pub publish_mass_relative_std: f64,
+}
+
+impl Default for IdentificationConfig {
+    fn default() -> Self {
+        Self {
+            wrench: WrenchEstimatorConfig::default(),
+            estimator: ChairEstimatorKind::Ekf,
+            ekf: WheelchairEkfConfig::default(),
+            rls: WheelchairRlsConfig::default(),
+            publish_mass_relative_std: 0.1,
+        }
+    }
+}
+
+impl IdentificationConfig {
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        self.wrench.validate()?;
+        self.ekf.validate()?;
+        self.rls.validate()?;
+        if self.publish_mass_relative_std.is_nan() || self.publish_mass_relative_std <= 0.0 {
+            return Err(FieldError::new(
+                "publish_mass_relative_std",
+                format!("must be > 0, got {}", self.publish_mass_relative_std),
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Estimator {
+    Ekf(Box<WheelchairEkf>),
+    Rls(Box<WheelchairRls>),
+}
+
+/// One pushing tick's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentificationOutput {
+    /// The handle wrench Γ = [F_x, τ_z] in {W} the estimator was given, [N, N·m].
+    pub wrench_w: [f64; 2],
+    /// The estimator's current parameters (published or not).
+    pub estimate: InertialParameters,
+    /// √P_mm / m̂ of the EKF (0 for the RLS).
+    pub mass_relative_std: f64,
+    /// The parameters for the controller: `Some` when the estimate is physical and passed the
+    /// gate, `None` to keep the last ones.
+    pub published: Option<InertialParameters>,
+}
+
+/// The identification pipeline of one robot pushing one chair.
+#[derive(Debug, Clone)]
+pub struct ChairIdentification {
+    cfg: IdentificationConfig,
+    wrench: [WrenchEstimator; 2],
+    estimator: Estimator,
+    chair: WheelchairModel,
+    ball_radius_m: f64,
+    last_stamp_s: f64,
+    last: IdentificationOutput,
+}
+
+impl ChairIdentification {
+    /// Builds the pipeline: `posture_rad` is the arms' grasping posture [left, right] (each
+    /// arm's model locks the other arm there), `chair` supplies the handle geometry of Eq. 9.
+    pub fn new(
+        cfg: IdentificationConfig,
+        robot: &RobotDescription,
+        posture_rad: &[[f64; ARM_JOINTS]; 2],
+        chair: &WheelchairModel,
+    ) -> Result<Self, EstimationError> {
+        cfg.validate()?;
+        let wrench = [
+            WrenchEstimator::new(cfg.wrench, robot, Side::Left, &posture_rad[1])?,
+            WrenchEstimator::new(cfg.wrench, robot, Side::Right, &posture_rad[0])?,
+        ];
+        let estimator = match cfg.estimator {
+            ChairEstimatorKind::Ekf => Estimator::Ekf(Box::new(WheelchairEkf::new(cfg.ekf)?)),
+            ChairEstimatorKind::Rls => Estimator::Rls(Box::new(WheelchairRls::new(cfg.rls)?)),
+        };
+        let initial = match cfg.estimator {
+            ChairEstimatorKind::Ekf => cfg.ekf.initial_parameters,
+            ChairEstimatorKind::Rls => cfg.rls.initial_parameters,
+        };
+        Ok(Self {
+            cfg,
+            wrench,
+            estimator,
+            chair: chair.clone(),
+            ball_radius_m: robot.ball.radius_m,
+            last_stamp_s: f64::NEG_INFINITY,
+            last: IdentificationOutput {
+                wrench_w: [0.0; 2],
+                estimate: InertialParameters::from_vector(&Vector5::from(initial)),
+                mass_relative_std: f64::INFINITY,
+                published: None,
+            },
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &IdentificationConfig {
+        &self.cfg
+    }
+
+    /// The last tick's output.
+    pub fn last_output(&self) -> &IdentificationOutput {
+        &self.last
+    }
+
+    /// The wrench estimators [left, right].
+    pub fn wrench_estimators(&self) -> &[WrenchEstimator; 2] {
+        &self.wrench
+    }
+
+    /// One sensor frame (the joint-sensor rate): both arms' wrench estimators.
+    pub fn step_arms(&mut self, frame: &SensorFrame, dt_s: f64) {
+        for (s, side) in Side::BOTH.iter().enumerate() {
+            let input = WrenchInput::from_sensor_frame(frame, *side, self.ball_radius_m);
+            self.wrench[s].step(&input, dt_s);
+        }
+    }
+
+    /// One pushing tick: the handle wrench from the filtered end-effector forces (Eq. 9, in the
+    /// tracked chair's frame), the estimator, the gate.
+    pub fn tick(&mut self, frame: &SensorFrame, dt_s: f64) -> IdentificationOutput {
+        let (sn, cs) = frame.chair.value.heading_rad.sin_cos();
+        // the force the robot applies on a handle is minus the force the handle applies on the
+        // hand, rotated from {O} (world axes) into {W}
+        let to_w = |f: [f64; 3]| Vector2::new(-(cs * f[0] + sn * f[1]), -(-sn * f[0] + cs * f[1]));
+        let g = self.chair.generalized_wrench(&HandleWrench {
+            left_force_w_n: to_w(self.wrench[0].last_output().force_filtered_o_n),
+            right_force_w_n: to_w(self.wrench[1].last_output().force_filtered_o_n),
+            moment_n_m: 0.0,
+        });
+        let fresh = frame.chair.valid && frame.chair.stamp_s > self.last_stamp_s;
+        if fresh {
+            self.last_stamp_s = frame.chair.stamp_s;
+        }
+        let input = ChairInput {
+            force_x_w_n: g[0],
+            moment_z_n_m: g[1],
+            tracking: fresh.then_some(frame.chair.value),
+        };
+        let (phi, rel_std) = match &mut self.estimator {
+            Estimator::Ekf(e) => {
+                let o = e.step(&input, dt_s);
+                (o.parameters.phi, o.mass_relative_std())
+            }
+            Estimator::Rls(r) => (r.step(&input, dt_s).parameters.phi, 0.0),
+        };
+        let estimate = InertialParameters::from_vector(&Vector5::from(phi));
+        let gated = rel_std.is_nan() || rel_std > self.cfg.publish_mass_relative_std;
+        self.last = IdentificationOutput {
+            wrench_w: [g[0], g[1]],
+            estimate,
+            mass_relative_std: rel_std,
+            published: (!gated && estimate.is_physical()).then_some(estimate),
+        };
+        self.last
+    }
+}

@@ -115,33 +115,10 @@ fn rls_step_does_not_allocate() {
 /// EKF with its Coulomb state or the RLS per tick, the gate) allocates nothing after `new`.
 #[test]
 fn identification_pipeline_does_not_allocate() {
-    use attendant_estimation::{ChairEstimatorKind, ChairIdentification, IdentificationConfig};
-    use attendant_interface::SensorFrame;
-    use attendant_model::wheelchair::WheelchairModel;
-    let robot = RobotDescription::load(&support::repo_root().join("config/robot/ballbot.toml"))
-        .expect("robot");
-    let chair = WheelchairModel::new(
-        chair_config("occupied", 0.01),
-        attendant_model::STANDARD_GRAVITY_M_S2,
-    )
-    .expect("chair");
+    use attendant_estimation::ChairEstimatorKind;
     for kind in [ChairEstimatorKind::Ekf, ChairEstimatorKind::Rls] {
-        let mut cfg = IdentificationConfig {
-            estimator: kind,
-            ..Default::default()
-        };
-        cfg.wrench.acceleration_compensation = true;
-        cfg.wrench.base_acceleration_compensation = true;
-        cfg.wrench.window_samples = 10;
-        cfg.ekf.coulomb.enabled = true;
-        let mut id =
-            ChairIdentification::new(cfg, &robot, &[POSTURE; 2], &chair).expect("identification");
-        let mut frame = SensorFrame::default();
-        frame.imu.valid = true;
-        frame.arms.valid = true;
-        frame.ball.valid = true;
-        frame.chair.valid = true;
-        frame.arms.value.q_rad = [POSTURE; 2];
+        let mut id = support::identification("occupied", kind);
+        let mut frame = support::valid_frame();
         frame.arms.value.tau_n_m = [[0.5, 8.0, 0.3, 3.0, 0.1, 0.2, 0.0]; 2];
         id.step_arms(&frame, 1e-3);
         let _ = id.tick(&frame, 0.01);

@@ -509,28 +509,8 @@ fn ekf_handles_the_heading_wrap() {
 /// nothing is published to the controller before the EKF has converged.
 #[test]
 fn identification_pipeline_survives_bad_frames_and_publishes_nothing_unconverged() {
-    use attendant_estimation::{ChairIdentification, IdentificationConfig};
-    use attendant_interface::SensorFrame;
-
-    use attendant_model::wheelchair::WheelchairModel;
-    let robot = RobotDescription::load(&support::repo_root().join("config/robot/ballbot.toml"))
-        .expect("robot");
-    let chair = WheelchairModel::new(
-        chair_config("empty", 0.01),
-        attendant_model::STANDARD_GRAVITY_M_S2,
-    )
-    .expect("chair");
-    let mut cfg = IdentificationConfig::default();
-    cfg.wrench.acceleration_compensation = true;
-    cfg.wrench.base_acceleration_compensation = true;
-    cfg.ekf.coulomb.enabled = true;
-    let mut id = ChairIdentification::new(cfg, &robot, &[POSTURE; 2], &chair).expect("id");
-    let mut frame = SensorFrame::default();
-    frame.imu.valid = true;
-    frame.arms.valid = true;
-    frame.ball.valid = true;
-    frame.chair.valid = true;
-    frame.arms.value.q_rad = [POSTURE; 2];
+    let mut id = support::identification("empty", attendant_estimation::ChairEstimatorKind::Ekf);
+    let mut frame = support::valid_frame();
     for k in 0..300u32 {
         let t = f64::from(k) * 0.01;
         frame.chair.stamp_s = t;

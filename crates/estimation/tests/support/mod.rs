@@ -184,3 +184,44 @@ impl ChairSim {
         }
     }
 }
+
+/// The pushing posture of both arms used by the estimator tests, rad.
+pub const PUSHING_POSTURE: [f64; 7] = [0.06, 0.18, -0.37, 1.32, -0.04, 0.32, 0.11];
+
+/// An identification pipeline as the runner builds it (compensated wrench estimators, the EKF
+/// with its Coulomb state) for chair `preset` (c_rr 0.01) and estimator `kind`.
+pub fn identification(
+    preset: &str,
+    kind: attendant_estimation::ChairEstimatorKind,
+) -> attendant_estimation::ChairIdentification {
+    let robot = attendant_model::robot::RobotDescription::load(
+        &repo_root().join("config/robot/ballbot.toml"),
+    )
+    .expect("robot");
+    let chair = WheelchairModel::new(
+        chair_config(preset, 0.01),
+        attendant_model::STANDARD_GRAVITY_M_S2,
+    )
+    .expect("chair");
+    let mut cfg = attendant_estimation::IdentificationConfig {
+        estimator: kind,
+        ..Default::default()
+    };
+    cfg.wrench.acceleration_compensation = true;
+    cfg.wrench.base_acceleration_compensation = true;
+    cfg.wrench.window_samples = 10;
+    cfg.ekf.coulomb.enabled = true;
+    attendant_estimation::ChairIdentification::new(cfg, &robot, &[PUSHING_POSTURE; 2], &chair)
+        .expect("identification")
+}
+
+/// A sensor frame with every sample valid and the arms in [`PUSHING_POSTURE`].
+pub fn valid_frame() -> attendant_interface::SensorFrame {
+    let mut frame = attendant_interface::SensorFrame::default();
+    frame.imu.valid = true;
+    frame.arms.valid = true;
+    frame.ball.valid = true;
+    frame.chair.valid = true;
+    frame.arms.value.q_rad = [PUSHING_POSTURE; 2];
+    frame
+}

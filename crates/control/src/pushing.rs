@@ -115,6 +115,15 @@ pub struct PushingControllerConfig {
     pub velocity_integral_limit: [f64; 2],
     /// Distance from the ball centre to the chair's rear-axle midpoint along the robot's x, m.
     pub standoff_axle_m: f64,
+    /// Below this commanded forward speed v_b the balancer's ball-velocity reference gains the
+    /// lateral velocity of the robot's orbit about the rear-axle midpoint,
+    /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`, ω the commanded yaw rate), m/s; 0 = off.
+    /// Turning in place the robot must move sideways at ω s, and the balancer's velocity term
+    /// (`station_kv`) leaned against it: 0.22–0.24 rad/s for a 0.3 rad/s command, 0.28–0.30
+    /// with the term. Faded out with speed because the unfaded term made the 0.3 rad/s turn at
+    /// 0.45 m/s run at 0.44–0.51 rad/s (docs/pushing.md). Typical 0.05–0.2. Default 0.
+    #[serde(default)]
+    pub orbit_feedforward_below_m_s: f64,
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
     /// When the optimizer fails, the lean decays toward zero at this rate, rad/s.
@@ -154,6 +163,10 @@ impl PushingControllerConfig {
             )?;
         }
         positive("standoff_axle_m", self.standoff_axle_m)?;
+        non_negative(
+            "orbit_feedforward_below_m_s",
+            self.orbit_feedforward_below_m_s,
+        )?;
         positive("tracker_timeout_s", self.tracker_timeout_s)?;
         positive("fallback_lean_decay_rad_s", self.fallback_lean_decay_rad_s)?;
         self.osqp
@@ -700,7 +713,7 @@ impl PushingController {
         self.out = PushingControllerOutput {
             balance: BalanceCommand {
                 com_lean_rad: self.lean_rad,
-                ball_velocity_m_s: [cmd.v_m_s, 0.0],
+                ball_velocity_m_s: [cmd.v_m_s, self.orbit_velocity_m_s(&cmd)],
                 yaw_rad: heading,
                 yaw_rate_rad_s: cmd.omega_rad_s,
                 release_position: true,
@@ -717,6 +730,18 @@ impl PushingController {
             status,
         };
         self.out
+    }
+
+    /// The lateral ball velocity of the robot orbiting the rear-axle midpoint while turning at
+    /// low forward speed (`orbit_feedforward_below_m_s`), {H}, m/s.
+    fn orbit_velocity_m_s(&self, cmd: &ShapedCommand) -> f64 {
+        let vb = self.cfg.orbit_feedforward_below_m_s;
+        if vb > 0.0 {
+            let fade = 1.0 - (cmd.v_m_s.abs() / vb).min(1.0);
+            -cmd.omega_rad_s * self.cfg.standoff_axle_m * fade
+        } else {
+            0.0
+        }
     }
 
     fn decay(&mut self, dt: f64) {

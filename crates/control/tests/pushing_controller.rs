@@ -343,7 +343,58 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
     }
     let e = short.validate().expect_err("N = 1");
     assert!(e.to_string().contains("horizon_steps"), "{e}");
+    let mut orbit = good;
+    orbit.orbit_feedforward_below_m_s = -0.1;
+    let e = orbit.validate().expect_err("negative fade speed");
+    assert!(e.to_string().contains("orbit_feedforward_below_m_s"), "{e}");
+    // a config without the key loads with the feed-forward off
+    let old = text
+        .lines()
+        .filter(|l| !l.starts_with("orbit_feedforward_below_m_s"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let old: PushingControllerConfig = toml::from_str(&old).expect("parse without the key");
+    assert_eq!(old.orbit_feedforward_below_m_s, 0.0);
     // an unknown key is refused
     let typo = text.replace("horizon_steps", "horizon_stepz");
     assert!(toml::from_str::<PushingControllerConfig>(&typo).is_err());
+}
+
+/// Turning in place the robot orbits the rear-axle midpoint sideways at ω s: the balancer's
+/// ball-velocity reference carries that lateral velocity at low forward speed (faded out by
+/// `orbit_feedforward_below_m_s`), for every formulation. Regression: with a zero lateral
+/// reference the balancer's velocity term leaned against the orbit and turning in place reached
+/// 0.22–0.24 of 0.3 rad/s (`attendant experiments`, 34.6 kg).
+#[test]
+fn regression_turning_in_place_the_balancer_is_told_the_robot_orbits_the_axle() {
+    for f in FormulationKind::ALL {
+        let (mut c, chair) = controller(f, SolverKind::Clarabel);
+        let cfg = c.config().clone();
+        assert!(cfg.orbit_feedforward_below_m_s > 0.0, "{f:?}: shipped off");
+        let s = cfg.standoff_axle_m;
+        for (k, (v, omega, expect)) in [
+            (0.0, 0.3, -0.3 * s),
+            (0.0, -0.2, 0.2 * s),
+            (0.5 * cfg.orbit_feedforward_below_m_s, 0.3, -0.15 * s),
+            (0.2, 0.3, 0.0),
+            (-0.2, 0.3, 0.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let mut i = input(0.01 * (k + 1) as f64, v, &chair);
+            i.command = ShapedCommand {
+                v_m_s: v,
+                omega_rad_s: omega,
+                ..Default::default()
+            };
+            let o = c.step(&i, 0.01);
+            let lat = o.balance.ball_velocity_m_s[1];
+            assert!(
+                (lat - expect).abs() < 1e-12,
+                "{f:?}: v {v}, ω {omega}: lateral ball velocity {lat}, expected {expect}"
+            );
+            assert_eq!(o.balance.ball_velocity_m_s[0], v);
+        }
+    }
 }

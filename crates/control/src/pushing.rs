@@ -121,7 +121,9 @@ pub struct PushingControllerConfig {
     /// Turning in place the robot must move sideways at ω s, and the balancer's velocity term
     /// (`station_kv`) leaned against it: 0.22–0.24 rad/s for a 0.3 rad/s command, 0.28–0.30
     /// with the term. Faded out with speed because the unfaded term made the 0.3 rad/s turn at
-    /// 0.45 m/s run at 0.44–0.51 rad/s (docs/pushing.md). Typical 0.05–0.2. Default 0.
+    /// 0.45 m/s run at 0.44–0.51 rad/s. Shipped 0 (off): with 0.1 turning the occupied chair
+    /// in place from rest overshoots its yaw rate by 55–76 % (docs/pushing.md). Typical 0.05–0.2
+    /// when on. Default 0.
     #[serde(default)]
     pub orbit_feedforward_below_m_s: f64,
     /// A tracker sample older than this is stale, s.

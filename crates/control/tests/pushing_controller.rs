@@ -360,17 +360,33 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
     assert!(toml::from_str::<PushingControllerConfig>(&typo).is_err());
 }
 
-/// Turning in place the robot orbits the rear-axle midpoint sideways at ω s: the balancer's
-/// ball-velocity reference carries that lateral velocity at low forward speed (faded out by
-/// `orbit_feedforward_below_m_s`), for every formulation. Regression: with a zero lateral
-/// reference the balancer's velocity term leaned against the orbit and turning in place reached
-/// 0.22–0.24 of 0.3 rad/s (`attendant experiments`, 34.6 kg).
+/// Turning in place the robot orbits the rear-axle midpoint sideways at ω s: with
+/// `orbit_feedforward_below_m_s` the balancer's ball-velocity reference carries that lateral
+/// velocity at low forward speed (faded out by it), for every formulation. With a zero lateral
+/// reference the balancer's velocity term leans against the orbit (turning in place 0.22–0.24 of
+/// 0.3 rad/s, 34.6 kg; 0.28–0.30 with the term) — shipped off for its yaw overshoot.
 #[test]
-fn regression_turning_in_place_the_balancer_is_told_the_robot_orbits_the_axle() {
+fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
     for f in FormulationKind::ALL {
-        let (mut c, chair) = controller(f, SolverKind::Clarabel);
-        let cfg = c.config().clone();
-        assert!(cfg.orbit_feedforward_below_m_s > 0.0, "{f:?}: shipped off");
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        // shipped off (docs/pushing.md: the yaw overshoot it costs); switched on here
+        assert_eq!(c.config().orbit_feedforward_below_m_s, 0.0, "{f:?}");
+        let mut cfg = c.config().clone();
+        cfg.orbit_feedforward_below_m_s = 0.1;
+        let robot = RobotPushParams {
+            mass_kg: 94.3,
+            com_distance_m: 0.834,
+            ball_radius_m: 0.105838,
+            gravity_m_s2: 9.81,
+            impedance_stiffness_n_per_m: [600.0, 600.0],
+        };
+        let mut c = PushingController::new(
+            cfg.clone(),
+            robot,
+            chair.config().geometry,
+            chair.parameters(),
+        )
+        .expect("controller");
         let s = cfg.standoff_axle_m;
         for (k, (v, omega, expect)) in [
             (0.0, 0.3, -0.3 * s),

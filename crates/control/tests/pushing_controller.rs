@@ -371,7 +371,7 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         // shipped off (docs/pushing.md: the yaw overshoot it costs); switched on here
         assert_eq!(c.config().orbit_feedforward_below_m_s, 0.0, "{f:?}");
-        let mut cfg = c.config().clone();
+        let mut cfg = *c.config();
         cfg.orbit_feedforward_below_m_s = 0.1;
         let robot = RobotPushParams {
             mass_kg: 94.3,
@@ -380,13 +380,8 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
             gravity_m_s2: 9.81,
             impedance_stiffness_n_per_m: [600.0, 600.0],
         };
-        let mut c = PushingController::new(
-            cfg.clone(),
-            robot,
-            chair.config().geometry,
-            chair.parameters(),
-        )
-        .expect("controller");
+        let mut c = PushingController::new(cfg, robot, chair.config().geometry, chair.parameters())
+            .expect("controller");
         let s = cfg.standoff_axle_m;
         for (k, (v, omega, expect)) in [
             (0.0, 0.3, -0.3 * s),

@@ -14,6 +14,17 @@ fn root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// The robot's pushing numbers of these tests (grasping posture of the shipped robot).
+fn robot() -> RobotPushParams {
+    RobotPushParams {
+        mass_kg: 94.3,
+        com_distance_m: 0.834,
+        ball_radius_m: 0.105838,
+        gravity_m_s2: 9.81,
+        impedance_stiffness_n_per_m: [600.0, 600.0],
+    }
+}
+
 /// The shipped config of a formulation, with `solver`, or the controller's error.
 fn try_controller(
     formulation: FormulationKind,
@@ -37,15 +48,8 @@ fn try_controller(
         9.81,
     )
     .expect("model");
-    let robot = RobotPushParams {
-        mass_kg: 94.3,
-        com_distance_m: 0.834,
-        ball_radius_m: 0.105838,
-        gravity_m_s2: 9.81,
-        impedance_stiffness_n_per_m: [600.0, 600.0],
-    };
     (
-        PushingController::new(cfg, robot, chair.config().geometry, chair.parameters()),
+        PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters()),
         chair,
     )
 }
@@ -373,15 +377,9 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
         assert_eq!(c.config().orbit_feedforward_below_m_s, 0.0, "{f:?}");
         let mut cfg = *c.config();
         cfg.orbit_feedforward_below_m_s = 0.1;
-        let robot = RobotPushParams {
-            mass_kg: 94.3,
-            com_distance_m: 0.834,
-            ball_radius_m: 0.105838,
-            gravity_m_s2: 9.81,
-            impedance_stiffness_n_per_m: [600.0, 600.0],
-        };
-        let mut c = PushingController::new(cfg, robot, chair.config().geometry, chair.parameters())
-            .expect("controller");
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
         let s = cfg.standoff_axle_m;
         for (k, (v, omega, expect)) in [
             (0.0, 0.3, -0.3 * s),

@@ -17,7 +17,6 @@
 //! load.
 
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 use std::time::Instant;
 
 use attendant_control::pushing::{
@@ -1033,20 +1032,6 @@ pub fn format_table(report: &CompareReport) -> String {
     out
 }
 
-static FONT: Once = Once::new();
-
-/// Registers the embedded DejaVu Sans as "sans-serif" (as `plots` does; registering the same
-/// bytes twice is harmless).
-fn register_font() {
-    FONT.call_once(|| {
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            include_bytes!("../../../assets/fonts/DejaVuSans.ttf"),
-        );
-    });
-}
-
 /// A panel: title, the value of a row (`None`: nothing to draw), and whether its axis is
 /// logarithmic.
 type Metric = (&'static str, fn(&CompareRow) -> Option<f64>, bool);
@@ -1101,7 +1086,7 @@ const COLORS: [RGBColor; 10] = [
 /// A PNG of six figures of the table as grouped horizontal bars: one group per scenario, one
 /// colour per formulation / solver.
 pub fn plot_report(report: &CompareReport, path: &Path) -> Result<(), PlotError> {
-    register_font();
+    crate::plots::register_font();
     let err = |e: Box<dyn std::error::Error>| PlotError {
         path: path.display().to_string(),
         message: e.to_string(),

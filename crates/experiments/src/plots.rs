@@ -78,7 +78,7 @@ pub struct PlotError {
 static FONT: Once = Once::new();
 
 /// Registers the embedded DejaVu Sans (assets/fonts, Bitstream Vera licence) as "sans-serif".
-fn register_font() {
+pub(crate) fn register_font() {
     FONT.call_once(|| {
         let _ = plotters::style::register_font(
             "sans-serif",

@@ -54,6 +54,12 @@ pub struct ImpedanceConfig {
     pub nullspace_damping_n_m_s_per_rad: f64,
     /// Regularisation added to J M⁻¹ Jᵀ before inverting it (near-singular arms), 1/kg; e.g. 1e-6.
     pub singularity_damping: f64,
+    /// Largest task-space inertia the law renders, kg (singularity-robust Λ: the eigenvalues of
+    /// `Λ = (J M⁻¹ Jᵀ)⁻¹` above it are clamped to it before `F* = Λ (…)`, so near a kinematic
+    /// singularity — the arm stretched out, or a shoulder with two axes aligned — the task force
+    /// stays bounded instead of growing with `1/σ_min(J)²`). Typical 2–3× the arm's largest
+    /// eigenvalue in its working posture (this arm: 7.5 kg at the grasp), e.g. 20.
+    pub max_task_inertia_kg: f64,
     /// Body model used for the task-space inertia.
     pub body_coupling: BodyCoupling,
     /// Compensate the body's (balancer-driven) angular acceleration: `F* −= Λ J_b q̈_b`,
@@ -83,7 +89,8 @@ impl ImpedanceConfig {
             "nullspace_damping_n_m_s_per_rad",
             self.nullspace_damping_n_m_s_per_rad,
         )?;
-        non_negative("singularity_damping", self.singularity_damping)
+        non_negative("singularity_damping", self.singularity_damping)?;
+        positive("max_task_inertia_kg", self.max_task_inertia_kg)
     }
 
     /// Natural frequency ω_n = √(K/M) per axis, rad/s.
@@ -445,7 +452,10 @@ impl ImpedanceController {
                 }
             }
         }
-        let f_star = lambda * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
+        // singularity-robust Λ for the task force (the projector below keeps the exact one)
+        let lambda_task = clamp_inertia(&lambda_inv, self.cfg.max_task_inertia_kg);
+        let f_star =
+            lambda_task * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
         // null-space posture torque, projected with the dynamically consistent null space
         let mut posture = Vec7::zeros();
         for k in 0..ARM_JOINTS {
@@ -503,6 +513,19 @@ impl ImpedanceController {
         out.status = status;
         out
     }
+}
+
+/// `(Λ⁻¹)⁻¹` with its eigenvalues clamped to at most `max_kg`: eigen-decomposition of the 3×3
+/// symmetric `Λ⁻¹` (on the stack), each eigenvalue σ replaced by `max(σ, 1/max_kg)`.
+fn clamp_inertia(lambda_inv: &Matrix3<f64>, max_kg: f64) -> Matrix3<f64> {
+    let eig = lambda_inv.symmetric_eigen();
+    let floor = 1.0 / max_kg;
+    let mut out = Matrix3::zeros();
+    for k in 0..3 {
+        let v = eig.eigenvectors.column(k);
+        out += v * v.transpose() / eig.eigenvalues[k].max(floor);
+    }
+    out
 }
 
 fn status_or(current: ImpedanceStatus, new: ImpedanceStatus) -> ImpedanceStatus {

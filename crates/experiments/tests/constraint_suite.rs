@@ -40,6 +40,8 @@ fn random_pushing_runs_stay_within_their_limits() {
         let mut ratios = [0.0_f64; 5];
         let mut achieved_passed = 0;
         let mut achieved_failed = Vec::new();
+        // per run that did not fall: worst arm force / limit, worst hand displacement / margin
+        let (mut forces, mut displacements) = (Vec::new(), Vec::new());
         for seed in 1..=runs {
             let case = draw(&template, v, seed, perturb).expect("case");
             let r = run(&case, Tolerances::default()).expect("run");
@@ -62,6 +64,8 @@ fn random_pushing_runs_stay_within_their_limits() {
                 worst = (r.max_body_lean_rad, seed);
             }
             if !r.fallen {
+                forces.push(r.worst_arm_force_ratio);
+                displacements.push(r.worst_workspace_ratio);
                 for (a, b) in ratios.iter_mut().zip([
                     r.worst_achieved_lean_ratio,
                     r.worst_achieved_lean_rate_ratio,
@@ -83,6 +87,20 @@ fn random_pushing_runs_stay_within_their_limits() {
             ratios[2],
             ratios[3],
             ratios[4]
+        );
+        let tol = Tolerances::default();
+        let limits = template.pushing.as_ref().expect("pushing").tuning;
+        let within =
+            |v: &[f64], tol_ratio: f64| v.iter().filter(|x| **x <= 1.0 + tol_ratio).count();
+        println!(
+            "{}: arm force within limit + tolerance in {}/{} runs (median worst / limit {:.2}); hand displacement within margin + tolerance in {}/{} (median {:.2})",
+            v.name(),
+            within(&forces, tol.arm_force_n / limits.arm_force_limit_n),
+            forces.len(),
+            median(&mut forces),
+            within(&displacements, tol.workspace_m / limits.workspace_margin_m),
+            displacements.len(),
+            median(&mut displacements),
         );
         println!(
             "{}: achieved limits held in {achieved_passed}/{runs}; first violation per seed: {achieved_failed:?}",
@@ -139,18 +157,19 @@ fn regression_perturbed_falls_found_by_the_suite() {
 
 /// The achieved limits the CI sample's seeds break (2026-12-13, seeds 1–8): the formulations
 /// bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector displacement it
-/// implies, but the grasp force the arms exert while the chair accelerates peaks at 3.4–6× the
-/// limit, and the hands drift up to 2.7× the workspace margin from their targets (seed 2, a
-/// turn). Known failing, hence ignored.
+/// implies, but the grasp force the arms exert while a heavy chair accelerates or turns peaks
+/// at 1.1–6× the limit, and the hands drift up to 2.7× the workspace margin from their targets
+/// (seed 2, a turn). Known failing, hence ignored. (Seeds 3 and 6, and the MPC's 3 and 4, left
+/// this list with the singularity-robust task inertia: `regression_singular_arm_…` below.)
 #[test]
 #[ignore = "known violations of achieved limits found by the suite, not fixed yet"]
 fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
     let template = template();
     let mut failed = Vec::new();
     for (v, seeds) in [
-        (Variant::ALL[0], &[1_u64, 2, 3, 4, 6][..]),
-        (Variant::ALL[1], &[1_u64, 2, 3, 4, 6][..]),
-        (Variant::ALL[2], &[1_u64, 2, 3, 4][..]),
+        (Variant::ALL[0], &[1_u64, 2, 3, 4][..]),
+        (Variant::ALL[1], &[1_u64, 2, 3, 4][..]),
+        (Variant::ALL[2], &[1_u64, 2][..]),
     ] {
         for &seed in seeds {
             let case = draw(&template, v, seed, false).expect("case");
@@ -164,6 +183,37 @@ fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
             );
             if !r.achieved_passed() {
                 failed.push((v.name(), seed));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
+/// What broke: with a light chair turning (seed 3: 47 kg, bearing friction ×2.75) the left arm
+/// passed through a singular posture (j2 past its −2° limit, elbow nearly straight) every
+/// 0.3–0.4 s; `Λ = (J M⁻¹ Jᵀ)⁻¹` reached 4.3 t, the task force F* = Λ a 3.7 MN, the joint
+/// torques saturated and the grasp force peaked at 2.9× the 80 N limit (430 N), yawing the chair
+/// ±0.5 rad/s. With `max_task_inertia_kg` (12 kg) these runs keep every achieved limit.
+#[test]
+fn regression_singular_arm_task_force_broke_the_arm_force_limit() {
+    let template = template();
+    let mut failed = Vec::new();
+    for (v, seeds) in [
+        (Variant::ALL[0], &[3_u64, 6][..]),
+        (Variant::ALL[1], &[3_u64, 6][..]),
+        (Variant::ALL[2], &[3_u64, 4][..]),
+    ] {
+        for &seed in seeds {
+            let case = draw(&template, v, seed, false).expect("case");
+            let r = run(&case, Tolerances::default()).expect("run");
+            println!(
+                "{} seed {seed}: arm force {:.2}× limit, end-effector displacement {:.2}× margin",
+                v.name(),
+                r.worst_arm_force_ratio,
+                r.worst_workspace_ratio,
+            );
+            if !r.achieved_passed() {
+                failed.push((v.name(), seed, r.achieved_violations.first().cloned()));
             }
         }
     }
@@ -191,6 +241,14 @@ fn rerun_known_falls(cases: &[(Variant, &[u64])], perturb: bool) {
         }
     }
     assert!(fell.is_empty(), "{fell:?}");
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 fn template() -> Scenario {

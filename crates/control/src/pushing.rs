@@ -126,6 +126,15 @@ pub struct PushingControllerConfig {
     /// when on. Default 0.
     #[serde(default)]
     pub orbit_feedforward_below_m_s: f64,
+    /// Largest lead of the tracked command over the measured chair speeds [m/s, rad/s]: the
+    /// shaped command may ask for at most `lead` more speed than the chair has in the commanded
+    /// direction (its acceleration dropped while held; [`lead_limited`]) — a reference governor. A chair that cannot follow (heavy,
+    /// stuck on its casters, or beyond what the lean can push) otherwise lets the command run
+    /// away from it, and the velocity feedback, its integral and the balancer's
+    /// command-referenced velocity term wind up together; in the constraint suite that toppled
+    /// the robot with 93–148 kg payloads (docs/constraint-suite.md). Typical 0.1–0.3 m/s,
+    /// 0.15–0.4 rad/s; a large value (e.g. 10) turns it off.
+    pub command_lead_limit: [f64; 2],
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
     /// When the optimizer fails, the lean decays toward zero at this rate, rad/s.
@@ -169,6 +178,12 @@ impl PushingControllerConfig {
             "orbit_feedforward_below_m_s",
             self.orbit_feedforward_below_m_s,
         )?;
+        for k in 0..2 {
+            positive(
+                &format!("command_lead_limit[{k}]"),
+                self.command_lead_limit[k],
+            )?;
+        }
         positive("tracker_timeout_s", self.tracker_timeout_s)?;
         positive("fallback_lean_decay_rad_s", self.fallback_lean_decay_rad_s)?;
         self.osqp
@@ -264,6 +279,43 @@ pub fn chair_from_hands(hands_t_m: &[[f64; 3]; 2], handle_offset_m: f64) -> Opti
         bearing_rad: axle[1].atan2(axle[0]),
         heading_t_rad: fwd[1].atan2(fwd[0]),
     })
+}
+
+/// The shaped command limited to lead the measured chair speeds by at most `lead` (a reference
+/// governor): per component, the command's magnitude is held to `max(0, chair·sign(cmd)) +
+/// lead`, and its acceleration feed-forward is dropped while it is held and pushes further away.
+/// So a chair that lags (or is stuck) is asked for at most `lead` more than it does, a chair
+/// that is faster than the command is still braked with the full command, and a chair moving
+/// the wrong way is asked for at most `lead` in the commanded direction. Non-finite chair speeds
+/// or commands leave the command as it is (the caller checks both).
+pub fn lead_limited(cmd: &ShapedCommand, chair: &ChairTracking, lead: [f64; 2]) -> ShapedCommand {
+    let mut out = *cmd;
+    let hold = |v: &mut f64, a: &mut f64, measured: f64, lim: f64| {
+        if !(v.is_finite() && measured.is_finite()) {
+            return;
+        }
+        let along = (measured * v.signum()).max(0.0);
+        let cap = along + lim;
+        if v.abs() > cap {
+            *v = cap.copysign(*v);
+            if *a * *v > 0.0 {
+                *a = 0.0;
+            }
+        }
+    };
+    hold(
+        &mut out.v_m_s,
+        &mut out.accel_m_s2,
+        chair.forward_m_s,
+        lead[0],
+    );
+    hold(
+        &mut out.omega_rad_s,
+        &mut out.yaw_accel_rad_s2,
+        chair.yaw_rate_rad_s,
+        lead[1],
+    );
+    out
 }
 
 /// Why the output is what it is.
@@ -539,7 +591,7 @@ impl PushingController {
             ]
             .iter()
             .all(|v| v.is_finite());
-        let cmd = input.command;
+        let cmd = lead_limited(&input.command, &chair, self.cfg.command_lead_limit);
         let cmd_ok = cmd.v_m_s.is_finite()
             && cmd.omega_rad_s.is_finite()
             && cmd.accel_m_s2.is_finite()

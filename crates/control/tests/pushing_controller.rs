@@ -392,6 +392,8 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
         .enumerate()
         {
             let mut i = input(0.01 * (k + 1) as f64, v, &chair);
+            // the chair follows the command (within the command lead limit)
+            i.chair.value.yaw_rate_rad_s = omega;
             i.command = ShapedCommand {
                 v_m_s: v,
                 omega_rad_s: omega,
@@ -406,4 +408,97 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
             assert_eq!(o.balance.ball_velocity_m_s[0], v);
         }
     }
+}
+
+/// The reference governor: a command component asking for more than `lead` beyond the chair's
+/// speed in its direction is held at that, its acceleration feed-forward dropped; a chair faster
+/// than the command is braked with the full command; a chair moving the wrong way is asked for
+/// `lead` in the commanded direction; within the lead, or with non-finite values, unchanged.
+#[test]
+fn the_command_lead_limit_holds_the_command_near_the_chair() {
+    use attendant_control::pushing::lead_limited;
+    let cmd = ShapedCommand {
+        v_m_s: 0.45,
+        omega_rad_s: -0.3,
+        accel_m_s2: 0.35,
+        yaw_accel_rad_s2: -0.6,
+        ..Default::default()
+    };
+    let chair = |v: f64, w: f64| ChairTracking {
+        forward_m_s: v,
+        yaw_rate_rad_s: w,
+        ..Default::default()
+    };
+    // stuck chair: held at +0.15 m/s and −0.2 rad/s, accelerations dropped
+    let o = lead_limited(&cmd, &chair(0.0, 0.0), [0.15, 0.2]);
+    assert_eq!((o.v_m_s, o.omega_rad_s), (0.15, -0.2));
+    assert_eq!((o.accel_m_s2, o.yaw_accel_rad_s2), (0.0, 0.0));
+    // a lagging chair: chair + lead
+    let o = lead_limited(&cmd, &chair(0.2, -0.05), [0.15, 0.2]);
+    assert!((o.v_m_s - 0.35).abs() < 1e-12 && (o.omega_rad_s + 0.25).abs() < 1e-12);
+    // a chair faster than the command (overshoot): the command stands, to brake it
+    assert_eq!(lead_limited(&cmd, &chair(0.7, -0.6), [0.15, 0.2]), cmd);
+    // a chair moving the wrong way: asked for the lead in the commanded direction only
+    let o = lead_limited(&cmd, &chair(-0.3, 0.4), [0.15, 0.2]);
+    assert_eq!((o.v_m_s, o.omega_rad_s), (0.15, -0.2));
+    // within the lead: unchanged
+    assert_eq!(lead_limited(&cmd, &chair(0.4, -0.25), [0.15, 0.2]), cmd);
+    // non-finite measurement or command: unchanged (the controller refuses both itself)
+    assert_eq!(
+        lead_limited(&cmd, &chair(f64::NAN, f64::NAN), [0.15, 0.2]),
+        cmd
+    );
+    let inf = ShapedCommand {
+        v_m_s: f64::INFINITY,
+        ..cmd
+    };
+    assert!(
+        lead_limited(&inf, &chair(0.0, 0.0), [0.15, 0.2])
+            .v_m_s
+            .is_infinite()
+    );
+}
+
+/// In the controller the governor acts before everything else: a stuck chair under a 0.45 m/s
+/// command gets exactly the tick of a 0.15 m/s command without acceleration, for every
+/// formulation; a non-positive lead is refused with its name.
+#[test]
+fn a_stuck_chair_under_a_runaway_command_is_pushed_as_if_the_command_led_by_the_limit() {
+    for (f, s) in [
+        (FormulationKind::Baseline, SolverKind::ClosedForm),
+        (FormulationKind::Constrained, SolverKind::Clarabel),
+        (FormulationKind::Mpc, SolverKind::Clarabel),
+    ] {
+        let (mut a, chair) = controller(f, s);
+        let (mut b, _) = controller(f, s);
+        let lead = a.config().command_lead_limit;
+        for k in 0..20 {
+            let t = 0.01 * k as f64;
+            let mut ia = input(t, 0.0, &chair);
+            ia.chair.value.yaw_rate_rad_s = 0.0;
+            ia.command = ShapedCommand {
+                v_m_s: 0.45,
+                omega_rad_s: 0.0,
+                accel_m_s2: 0.35,
+                ..Default::default()
+            };
+            let mut ib = ia;
+            ib.command = ShapedCommand {
+                v_m_s: lead[0],
+                ..Default::default()
+            };
+            let (oa, ob) = (a.step(&ia, 0.01), b.step(&ib, 0.01));
+            assert_eq!(oa.demand, ob.demand, "{f:?}, tick {k}");
+            assert_eq!(
+                oa.balance.com_lean_rad, ob.balance.com_lean_rad,
+                "{f:?}, tick {k}"
+            );
+        }
+    }
+    let text = std::fs::read_to_string(root().join("config/controller/pushing_constrained.toml"))
+        .expect("cfg");
+    let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    cfg.command_lead_limit = [0.0, 0.2];
+    let e = cfg.validate().expect_err("zero lead");
+    assert!(e.to_string().contains("command_lead_limit"), "{e}");
 }

@@ -23,7 +23,7 @@ fn random_pushing_runs_stay_within_their_limits() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(8);
     // ATTENDANT_SUITE_PERTURB=1 adds noise, pushes and a drop-out; the CI sample runs without
-    // (with them the suite finds falls, listed in `regression_perturbed_falls_found_by_the_suite`)
+    // (with them the suite found falls: `regression_perturbed_heavy_chairs_…`)
     let perturb = std::env::var("ATTENDANT_SUITE_PERTURB").is_ok_and(|v| v == "1");
     let mut failures = Vec::new();
     // ATTENDANT_SUITE_ONLY=baseline,mpc runs those formulations only
@@ -110,13 +110,17 @@ fn random_pushing_runs_stay_within_their_limits() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Falls the 1000-seed suite found (2026-12-13: baseline 15 of 1000, constrained 1 of 1000, MPC
-/// 2 of 1000; no commanded lean, lean-rate or β limit was exceeded in any run). Known failing, hence
-/// ignored: `cargo test --release -p attendant-experiments --test constraint_suite -- --ignored
-/// --nocapture` prints what each seed drew.
+/// What broke: the 1000-seed suite's falls (2026-12-13: baseline 15 of 1000, constrained 1, MPC
+/// 2; every one with a 93–148 kg payload, most commanding more than 0.45 m/s). The chair could
+/// not follow the shaped command, the command ran away from it, and the velocity feedback, its
+/// integral and the balancer's command-referenced velocity term wound up together until the
+/// lean went beyond recovery (MPC seed 695: 148 kg, rolling resistance ×3, the chair at 0.04 m/s
+/// against 0.45 m/s, lean 6°, then a yaw breakaway at 1.4 rad/s and a lateral fall). Held with
+/// `command_lead_limit` (the tracked command asks at most 0.2 m/s and 0.2 rad/s beyond the chair): none
+/// falls. (Seeds 411, 796 and 873 had stopped falling earlier, with the IMU dead reckoning and
+/// the arm task-inertia cap.) `--nocapture` prints what each seed drew.
 #[test]
-#[ignore = "known falls found by the suite, not fixed yet"]
-fn regression_falls_found_by_the_suite() {
+fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     rerun_known_falls(
         &[
             (
@@ -132,13 +136,11 @@ fn regression_falls_found_by_the_suite() {
     );
 }
 
-/// Falls the 1000-seed suite found with perturbations (`ATTENDANT_SUITE_PERTURB=1`,
-/// 2026-12-13, with the lean dead-reckoned across IMU gaps: baseline 21 of 1000, constrained 6 of
-/// 1000, MPC 2 of 1000 (before it: 26, 8 and the same 2); no commanded limit exceeded).
-/// Known failing, hence ignored; `-- --ignored --nocapture` prints what each seed drew.
+/// The same with perturbations (`ATTENDANT_SUITE_PERTURB=1`, 2026-12-13, with the lean
+/// dead-reckoned across IMU gaps: baseline 21 of 1000, constrained 6, MPC 2 fell; no commanded
+/// limit exceeded): with the command lead limit none of these falls.
 #[test]
-#[ignore = "known falls found by the suite, not fixed yet"]
-fn regression_perturbed_falls_found_by_the_suite() {
+fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     rerun_known_falls(
         &[
             (
@@ -157,9 +159,10 @@ fn regression_perturbed_falls_found_by_the_suite() {
 
 /// The achieved limits the CI sample's seeds break (2026-12-13, seeds 1–8): the formulations
 /// bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector displacement it
-/// implies, but the grasp force the arms exert while a heavy chair accelerates or turns peaks
-/// at 1.1–6× the limit, and the hands drift up to 2.7× the workspace margin from their targets
-/// (seed 2, a turn). Known failing, hence ignored. (Seeds 3 and 6, and the MPC's 3 and 4, left
+/// implies, but the grasp force the arms exert while a heavy chair (110–160 kg) accelerates or
+/// turns peaks at 1.25–6.8× the limit, and the hands drift up to 2.2× the workspace margin from
+/// their targets (seed 2, a turn; with the arm task-inertia cap and the command lead limit).
+/// Known failing, hence ignored. (Seeds 3 and 6, and the MPC's 3 and 4, left
 /// this list with the singularity-robust task inertia: `regression_singular_arm_…` below.)
 #[test]
 #[ignore = "known violations of achieved limits found by the suite, not fixed yet"]
@@ -167,8 +170,8 @@ fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
     let template = template();
     let mut failed = Vec::new();
     for (v, seeds) in [
-        (Variant::ALL[0], &[1_u64, 2, 3, 4][..]),
-        (Variant::ALL[1], &[1_u64, 2, 3, 4][..]),
+        (Variant::ALL[0], &[1_u64, 2, 4][..]),
+        (Variant::ALL[1], &[1_u64, 2, 4][..]),
         (Variant::ALL[2], &[1_u64, 2][..]),
     ] {
         for &seed in seeds {

@@ -182,7 +182,9 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
 /// over 13 seeds (baseline / constrained / MPC; 4.7 / 5.2 / 5.7 kg over seeds 1–6) — and the
 /// baseline fell with seed 11. With the EKF's Coulomb term: 2.4 / 3.8 / 3.2 kg over 13 seeds,
 /// 2.9 / 4.5 / 2.8 kg over these 7, no fall; with the publication gate as well
-/// (`IdentificationConfig::publish_mass_relative_std`) 3.3 / 4.3 / 3.9 kg over these 7 (docs/estimation.md §2).
+/// (`IdentificationConfig::publish_mass_relative_std`) 3.3 / 4.3 / 3.9 kg over these 7 (docs/estimation.md §2);
+/// with the arm task-inertia cap and the command lead limit 3.8 / 4.2 / 1.8 kg (a lead of
+/// 0.15 m/s gave 4.2 / 5.6 / 2.2 kg).
 /// The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
 fn check_occupied_mass_over_seeds(v: Variant) {
     let runs = occupied_mass_over_seeds(v);

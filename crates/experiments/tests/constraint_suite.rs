@@ -223,6 +223,22 @@ fn regression_singular_arm_task_force_broke_the_arm_force_limit() {
     assert!(failed.is_empty(), "{failed:?}");
 }
 
+/// The falls left in the 1000-seed suite with the command lead limit (2026-12-13): baseline seed
+/// 431 of 1000 unperturbed (constrained and MPC none). Known failing, hence ignored;
+/// `-- --ignored --nocapture` prints what it drew.
+#[test]
+#[ignore = "known fall found by the suite, not fixed yet"]
+fn regression_fall_left_with_the_command_lead_limit() {
+    rerun_known_falls(&[(Variant::BOTH[0], &[431_u64][..])], false);
+}
+
+/// The same with perturbations: baseline seed 240 of 1000 (constrained and MPC none).
+#[test]
+#[ignore = "known fall found by the suite, not fixed yet"]
+fn regression_perturbed_fall_left_with_the_command_lead_limit() {
+    rerun_known_falls(&[(Variant::BOTH[0], &[240_u64][..])], true);
+}
+
 /// Reruns known-falling seeds, printing what each drew; fails while any still falls.
 fn rerun_known_falls(cases: &[(Variant, &[u64])], perturb: bool) {
     let template = template();

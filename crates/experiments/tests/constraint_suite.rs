@@ -116,8 +116,8 @@ fn random_pushing_runs_stay_within_their_limits() {
 /// integral and the balancer's command-referenced velocity term wound up together until the
 /// lean went beyond recovery (MPC seed 695: 148 kg, rolling resistance ×3, the chair at 0.04 m/s
 /// against 0.45 m/s, lean 6°, then a yaw breakaway at 1.4 rad/s and a lateral fall). Held with
-/// `command_lead_limit` (the tracked command asks at most 0.2 m/s and 0.2 rad/s beyond the chair): none
-/// falls. (Seeds 411, 796 and 873 had stopped falling earlier, with the IMU dead reckoning and
+/// `command_lead_limit` (the tracked command asks at most 0.2 m/s and 0.3 rad/s beyond the chair): none
+/// falls; seed 431 fell with a 0.2 rad/s yaw lead and is kept here. (Seeds 411, 796 and 873 had stopped falling earlier, with the IMU dead reckoning and
 /// the arm task-inertia cap.) `--nocapture` prints what each seed drew.
 #[test]
 fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
@@ -126,7 +126,8 @@ fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
             (
                 Variant::BOTH[0],
                 &[
-                    263_u64, 289, 411, 436, 527, 534, 548, 695, 775, 795, 796, 841, 873, 876, 971,
+                    263_u64, 289, 411, 431, 436, 527, 534, 548, 695, 775, 795, 796, 841, 873, 876,
+                    971,
                 ][..],
             ),
             (Variant::BOTH[1], &[614_u64][..]),
@@ -138,7 +139,8 @@ fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
 
 /// The same with perturbations (`ATTENDANT_SUITE_PERTURB=1`, 2026-12-13, with the lean
 /// dead-reckoned across IMU gaps: baseline 21 of 1000, constrained 6, MPC 2 fell; no commanded
-/// limit exceeded): with the command lead limit none of these falls.
+/// limit exceeded): with the command lead limit none of these falls (seed 240 fell with a
+/// 0.2 rad/s yaw lead and is kept here).
 #[test]
 fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     rerun_known_falls(
@@ -146,8 +148,8 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
             (
                 Variant::BOTH[0],
                 &[
-                    48_u64, 60, 153, 263, 280, 360, 391, 393, 472, 496, 548, 552, 604, 695, 708,
-                    795, 796, 841, 876, 918, 971,
+                    48_u64, 60, 153, 240, 263, 280, 360, 391, 393, 472, 496, 548, 552, 604, 695,
+                    708, 795, 796, 841, 876, 918, 971,
                 ][..],
             ),
             (Variant::BOTH[1], &[2_u64, 60, 436, 604, 614, 954][..]),
@@ -223,20 +225,13 @@ fn regression_singular_arm_task_force_broke_the_arm_force_limit() {
     assert!(failed.is_empty(), "{failed:?}");
 }
 
-/// The falls left in the 1000-seed suite with the command lead limit (2026-12-13): baseline seed
-/// 431 of 1000 unperturbed (constrained and MPC none). Known failing, hence ignored;
-/// `-- --ignored --nocapture` prints what it drew.
+/// The fall left in the 1000-seed suite with the command lead limit [0.2 m/s, 0.3 rad/s]
+/// (2026-12-13): baseline seed 678 of 1000 unperturbed (constrained and MPC none; perturbed none).
+/// Known failing, hence ignored; `-- --ignored --nocapture` prints what it drew.
 #[test]
 #[ignore = "known fall found by the suite, not fixed yet"]
 fn regression_fall_left_with_the_command_lead_limit() {
-    rerun_known_falls(&[(Variant::BOTH[0], &[431_u64][..])], false);
-}
-
-/// The same with perturbations: baseline seed 240 of 1000 (constrained and MPC none).
-#[test]
-#[ignore = "known fall found by the suite, not fixed yet"]
-fn regression_perturbed_fall_left_with_the_command_lead_limit() {
-    rerun_known_falls(&[(Variant::BOTH[0], &[240_u64][..])], true);
+    rerun_known_falls(&[(Variant::BOTH[0], &[678_u64][..])], false);
 }
 
 /// Reruns known-falling seeds, printing what each drew; fails while any still falls.

@@ -57,8 +57,8 @@ pub struct ImpedanceConfig {
     /// Largest task-space inertia the law renders, kg (singularity-robust Λ: the eigenvalues of
     /// `Λ = (J M⁻¹ Jᵀ)⁻¹` above it are clamped to it before `F* = Λ (…)`, so near a kinematic
     /// singularity — the arm stretched out, or a shoulder with two axes aligned — the task force
-    /// stays bounded instead of growing with `1/σ_min(J)²`). Typical 2–3× the arm's largest
-    /// eigenvalue in its working posture (this arm: 7.5 kg at the grasp), e.g. 20.
+    /// stays bounded instead of growing with `1/σ_min(J)²`). Typical 1.5–3× the arm's largest
+    /// eigenvalue in its working posture (this arm: 7.5 kg at the grasp; shipped 12).
     pub max_task_inertia_kg: f64,
     /// Body model used for the task-space inertia.
     pub body_coupling: BodyCoupling,

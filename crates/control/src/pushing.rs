@@ -128,9 +128,9 @@ pub struct PushingControllerConfig {
     pub orbit_feedforward_below_m_s: f64,
     /// Largest lead of the tracked command over the measured chair speeds [m/s, rad/s]: the
     /// shaped command may ask for at most `lead` more speed than the chair has in the commanded
-    /// direction (its acceleration dropped while held; [`lead_limited`]) — a reference governor. A chair that cannot follow (heavy,
-    /// stuck on its casters, or beyond what the lean can push) otherwise lets the command run
-    /// away from it, and the velocity feedback, its integral and the balancer's
+    /// direction (its acceleration dropped while held; [`lead_limited`]) — a reference
+    /// governor. A chair that cannot follow (heavy, stuck on its casters, or beyond what the
+    /// lean can push) otherwise lets the command run away from it, and the velocity feedback, its integral and the balancer's
     /// command-referenced velocity term wind up together; in the constraint suite that toppled
     /// the robot with 93–148 kg payloads (docs/constraint-suite.md). Typical 0.1–0.3 m/s,
     /// 0.15–0.4 rad/s; a large value (e.g. 10) turns it off.

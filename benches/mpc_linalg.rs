@@ -66,6 +66,7 @@ fn stages(n: usize) -> Vec<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)> {
             speed: [0.2, 0.1],
             lean_state: [0.01, 0.0, 0.0, 0.0],
             speed_goal: [0.3, 0.1],
+            speed_rate: [0.0, 0.0],
             accel_offset: [0.0; 2],
         },
     })

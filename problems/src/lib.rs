@@ -10,6 +10,7 @@
 pub mod mpc;
 pub mod pushing;
 pub mod qp;
+pub mod reference;
 pub mod test_problems;
 
 pub use qp::{ConeBlock, CscMatrix, QpData};

@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use crate::ProblemError;
 use crate::pushing::{PushingConfig, PushingDecision, PushingFormulation, PushingInput};
 use crate::qp::{ConeBlock, CscMatrix, QpData};
+use crate::reference::jerk_limited;
 
 /// The fitted closed-loop response of the balanced body from commanded to achieved CoM lean,
 /// per axis: `φ̈ = ω_n²(g φc − φ) − 2ζω_n φ̇` (fit: `docs/mpc.md`).
@@ -122,6 +123,13 @@ pub struct MpcConfig {
     /// closed loop on the simulator 0 tracks better (no step overshoot against 29–221 %), as the
     /// fitted lean gain already absorbs part of it — both measured in docs/mpc.md.
     pub robot_added_mass_kg: f64,
+    /// Jerk limits of the command shaper [m/s³, rad/s³] (`CommandLimits::max_jerk_m_s3`,
+    /// `max_yaw_jerk_rad_s3`; typical 0.5–4): the reference over the horizon is the shaped
+    /// command's own future — from its speed and rate now toward its goal, jerk-limited by these
+    /// and acceleration-limited by the tuning's comfort bounds (`reference::jerk_limited`). An
+    /// acceleration-only ramp here, against a jerk-limited shaper, expected the command ahead of
+    /// where it would be and the occupied 0.2 m/s step's t90 went from 0.76 to 2.03 s.
+    pub reference_jerk: [f64; 2],
 }
 
 /// Largest horizon accepted.
@@ -138,6 +146,8 @@ impl MpcConfig {
         }
         positive("step_s", self.step_s)?;
         non_negative("robot_added_mass_kg", self.robot_added_mass_kg)?;
+        positive("reference_jerk[0]", self.reference_jerk[0])?;
+        positive("reference_jerk[1]", self.reference_jerk[1])?;
         self.lean_response
             .validate()
             .map_err(|e| e.within("lean_response"))?;
@@ -239,6 +249,8 @@ pub struct PredictionState {
     pub lean_state: [f64; 4],
     /// Where the shaped command is going [v (m/s), ω (rad/s)].
     pub speed_goal: [f64; 2],
+    /// The shaped command's rate now [m/s², rad/s²] (its acceleration feed-forward).
+    pub speed_rate: [f64; 2],
     /// Disturbance acceleration d̂ [m/s², rad/s²] (the controller's velocity integral).
     pub accel_offset: [f64; 2],
 }
@@ -290,6 +302,8 @@ pub struct Mpc {
     have_plan: bool,
     /// q̇_0 and h_0 of the last update (to decode the planned acceleration).
     speed0: [f64; 2],
+    /// The reference speeds at the stage ends 1…N of this update (index k), [v, ω].
+    reference: [[f64; 2]; MAX_HORIZON + 1],
 }
 
 impl Mpc {
@@ -328,6 +342,7 @@ impl Mpc {
             plan: vec![0.0; n],
             have_plan: false,
             speed0: [0.0; 2],
+            reference: [[0.0; 2]; MAX_HORIZON + 1],
         };
         for _ in 0..n_st {
             me.qp.var_labels.extend_from_slice(&INPUT_VARS);
@@ -715,15 +730,47 @@ impl Mpc {
         }
     }
 
-    /// The reference speed j at time `t_s` ahead: from the shaped command toward its goal at
-    /// the comfort acceleration.
-    fn reference(&self, input: &PushingInput, j: usize, t_s: f64) -> f64 {
-        let now = [input.speed_des.forward_m_s, input.speed_des.yaw_rate_rad_s][j];
-        let rate = [
+    /// The reference speed j at the end of stage k − 1 (state k, k ≥ 1), from
+    /// [`Mpc::predict_reference`].
+    fn reference(&self, j: usize, k: usize) -> f64 {
+        self.reference[k.min(MAX_HORIZON)][j]
+    }
+
+    /// Predicts the shaped command over the horizon: from its speed and rate now toward its
+    /// goal, one controller tick at a time with the shaper's ramp ([`jerk_limited`], the tuning's
+    /// acceleration bounds and [`MpcConfig::reference_jerk`]), sampled (linearly between ticks)
+    /// at every state time.
+    fn predict_reference(&mut self, input: &PushingInput) {
+        let dt = input.dt_s;
+        let st = input.prediction;
+        let acc = [
             self.cfg.tuning.accel_limit_m_s2,
             self.cfg.tuning.yaw_accel_limit_rad_s2,
-        ][j];
-        now + (input.prediction.speed_goal[j] - now).clamp(-rate * t_s, rate * t_s)
+        ];
+        let now = [input.speed_des.forward_m_s, input.speed_des.yaw_rate_rad_s];
+        let n_st = self.mpc.horizon_steps;
+        for j in 0..2 {
+            let (mut v, mut r) = (now[j], st.speed_rate[j].clamp(-acc[j], acc[j]));
+            let mut t = 0.0;
+            let mut k = 1;
+            // at most horizon / dt + 1 ticks (the horizon is bounded by MAX_HORIZON stages)
+            while k <= n_st {
+                let (v1, r1) = jerk_limited(
+                    v,
+                    r,
+                    st.speed_goal[j],
+                    acc[j],
+                    self.mpc.reference_jerk[j],
+                    dt,
+                );
+                while k <= n_st && self.state_time(k, dt) <= t + dt + 1e-12 {
+                    let f = ((self.state_time(k, dt) - t) / dt).clamp(0.0, 1.0);
+                    self.reference[k][j] = v + f * (v1 - v);
+                    k += 1;
+                }
+                (v, r, t) = (v1, r1, t + dt);
+            }
+        }
     }
 
     fn fill(&mut self, input: &PushingInput) -> Result<(), ProblemError> {
@@ -734,6 +781,7 @@ impl Mpc {
             .iter()
             .chain(&st.lean_state)
             .chain(&st.speed_goal)
+            .chain(&st.speed_rate)
             .chain(&st.accel_offset)
             .all(|v| v.is_finite());
         if !finite {
@@ -741,6 +789,7 @@ impl Mpc {
         }
         let dt = input.dt_s;
         self.rebuild_for_dt(dt);
+        self.predict_reference(input);
         let n_st = self.mpc.horizon_steps;
         let p = &input.params;
         let mut m = mass_matrix(p);
@@ -754,10 +803,9 @@ impl Mpc {
         for t in &self.terms {
             let d = match t.konst {
                 Konst::Zero => 0.0,
-                Konst::Reference { k, j } => self.reference(input, j, self.state_time(k, dt)),
+                Konst::Reference { k, j } => self.reference(j, k),
                 Konst::LeanReference { k, j } => {
-                    let t = self.state_time(k + 1, dt);
-                    let r = [self.reference(input, 0, t), self.reference(input, 1, t)];
+                    let r = [self.reference(0, k + 1), self.reference(1, k + 1)];
                     self.quasi_static_lean(input, r)[j]
                 }
                 Konst::Prev { j, f } => {
@@ -901,6 +949,12 @@ impl Mpc {
             }
             None => [0.0, 0.0],
         }
+    }
+
+    /// The reference speeds [v (m/s), ω (rad/s)] at state k = 1 … N of the last update (the
+    /// shaped command's predicted future, [`MpcConfig::reference_jerk`]).
+    pub fn reference_speed(&self, k: usize) -> [f64; 2] {
+        self.reference[k.min(MAX_HORIZON)]
     }
 
     /// The planned trajectory of a solution: per state stage k = 1 … N, `(t_k, x_k)`.

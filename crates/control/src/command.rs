@@ -6,6 +6,8 @@ use attendant_model::FieldError;
 use attendant_model::validate::positive;
 use serde::{Deserialize, Serialize};
 
+pub use attendant_problems::reference::jerk_limited;
+
 /// Limits of the velocity command.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -18,6 +20,14 @@ pub struct CommandLimits {
     pub max_accel_m_s2: f64,
     /// |dω/dt| limit, rad/s².
     pub max_yaw_accel_rad_s2: f64,
+    /// |d²v_x/dt²| limit, m/s³ (passenger comfort; typical 0.5–2). A step of the goal then
+    /// ramps the acceleration instead of switching it: every change of the commanded
+    /// acceleration is a change of the lean the pushing controller asks for, and a balancing
+    /// robot changes its lean by first rolling its ball the other way — a switched deceleration
+    /// pushed a 34.6 kg chair from 0.29 to 0.43 m/s before it slowed (docs/pushing.md).
+    pub max_jerk_m_s3: f64,
+    /// |d²ω/dt²| limit, rad/s³ (typical 1–4).
+    pub max_yaw_jerk_rad_s3: f64,
     /// A command older than this is stale: the shaper decelerates to a stop, s.
     pub timeout_s: f64,
 }
@@ -29,6 +39,8 @@ impl CommandLimits {
         positive("max_yaw_rate_rad_s", self.max_yaw_rate_rad_s)?;
         positive("max_accel_m_s2", self.max_accel_m_s2)?;
         positive("max_yaw_accel_rad_s2", self.max_yaw_accel_rad_s2)?;
+        positive("max_jerk_m_s3", self.max_jerk_m_s3)?;
+        positive("max_yaw_jerk_rad_s3", self.max_yaw_jerk_rad_s3)?;
         positive("timeout_s", self.timeout_s)
     }
 }
@@ -141,14 +153,27 @@ impl CommandShaper {
                 }
             }
         }
-        let dv = (v_goal - self.out.v_m_s).clamp(-l.max_accel_m_s2 * dt, l.max_accel_m_s2 * dt);
-        let dw = (w_goal - self.out.omega_rad_s)
-            .clamp(-l.max_yaw_accel_rad_s2 * dt, l.max_yaw_accel_rad_s2 * dt);
+        let (v, a) = jerk_limited(
+            self.out.v_m_s,
+            self.out.accel_m_s2,
+            v_goal,
+            l.max_accel_m_s2,
+            l.max_jerk_m_s3,
+            dt,
+        );
+        let (w, wa) = jerk_limited(
+            self.out.omega_rad_s,
+            self.out.yaw_accel_rad_s2,
+            w_goal,
+            l.max_yaw_accel_rad_s2,
+            l.max_yaw_jerk_rad_s3,
+            dt,
+        );
         self.out = ShapedCommand {
-            v_m_s: self.out.v_m_s + dv,
-            omega_rad_s: self.out.omega_rad_s + dw,
-            accel_m_s2: if dt > 0.0 { dv / dt } else { 0.0 },
-            yaw_accel_rad_s2: if dt > 0.0 { dw / dt } else { 0.0 },
+            v_m_s: v,
+            omega_rad_s: w,
+            accel_m_s2: a,
+            yaw_accel_rad_s2: wa,
             goal_v_m_s: v_goal,
             goal_omega_rad_s: w_goal,
             status,

@@ -137,7 +137,8 @@ pub struct PushingControllerConfig {
     pub command_lead_limit: [f64; 2],
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
-    /// When the optimizer fails, the lean decays toward zero at this rate, rad/s.
+    /// When the optimizer fails, the lean decays toward zero at this rate, rad/s (never faster
+    /// than `tuning.lean_rate_limit_rad_s`).
     pub fallback_lean_decay_rad_s: f64,
     /// Clarabel settings.
     pub clarabel: ClarabelConfig,
@@ -612,20 +613,17 @@ impl PushingController {
             cmd.omega_rad_s - chair.yaw_rate_rad_s,
         ];
         let mut integral_term = [0.0; 2];
-        // for the MPC the integral is the disturbance estimate: it learns only while the
-        // command holds still (the plan's reference already carries the ramp; integrating the
-        // ramp's lag wound it up into a 27 % overshoot)
-        let ramping = [
-            cmd.accel_m_s2.abs() > 1e-9,
-            cmd.yaw_accel_rad_s2.abs() > 1e-9,
-        ];
+        // for the MPC the integral is the disturbance estimate. It used to learn only while the
+        // command held still (integrating an acceleration-limited ramp's lag wound it up into a
+        // 27 % overshoot); with the jerk-limited command (`CommandLimits::max_jerk_m_s3`) the lag
+        // is small and gating it left the occupied step stalled below 90 % for 1 s (t90 0.95 →
+        // 2.0 s), so it learns on every tick (docs/command-shaping.md)
         let predictive = self.lean_observer.is_some();
         for j in 0..2 {
             if ki[j] > 0.0 {
                 let lim = self.cfg.velocity_integral_limit[j] / ki[j];
-                let learn = if predictive && ramping[j] { 0.0 } else { 1.0 };
                 self.velocity_integral[j] =
-                    (self.velocity_integral[j] + learn * err[j] * dt).clamp(-lim, lim);
+                    (self.velocity_integral[j] + err[j] * dt).clamp(-lim, lim);
                 integral_term[j] = ki[j] * self.velocity_integral[j];
             }
         }
@@ -653,6 +651,7 @@ impl PushingController {
                     .as_ref()
                     .map_or([self.lean_rad[0], 0.0, self.lean_rad[1], 0.0], |o| o.state),
                 speed_goal: [cmd.goal_v_m_s, cmd.goal_omega_rad_s],
+                speed_rate: [cmd.accel_m_s2, cmd.yaw_accel_rad_s2],
                 // the velocity integral has learned what the model misses (rolling
                 // resistance): the MPC's disturbance estimate (a slower chair → a deceleration)
                 accel_offset: [-integral_term[0], -integral_term[1]],
@@ -799,7 +798,12 @@ impl PushingController {
     }
 
     fn decay(&mut self, dt: f64) {
-        let step = self.cfg.fallback_lean_decay_rad_s * dt;
+        // never faster than the lean-rate bound the formulations keep
+        let rate = self
+            .cfg
+            .fallback_lean_decay_rad_s
+            .min(self.cfg.tuning.lean_rate_limit_rad_s);
+        let step = rate * dt;
         for v in &mut self.lean_rad {
             *v -= v.clamp(-step, step);
         }

@@ -64,6 +64,7 @@ fn mpc_cfg(n: usize) -> MpcConfig {
             slack_quadratic: 1e4,
         },
         robot_added_mass_kg: 56.3,
+        reference_jerk: [1.0, 1.0],
     }
 }
 
@@ -91,6 +92,7 @@ fn input(w: &WheelchairModel, v: f64, omega: f64, goal: [f64; 2]) -> PushingInpu
             speed: [v, omega],
             lean_state: [0.0; 4],
             speed_goal: goal,
+            speed_rate: [0.0, 0.0],
             accel_offset: [0.0; 2],
         },
     }
@@ -355,6 +357,7 @@ fn a_step_plan_respects_every_bound_and_reaches_the_goal() {
     // as shipped: no robot inertia in the prediction
     let m = MpcConfig {
         robot_added_mass_kg: 0.0,
+        reference_jerk: [1.0, 1.0],
         ..mpc_cfg(20)
     };
     let mut mpc = Mpc::new(c, m, steer(), 0.01).expect("mpc");
@@ -572,4 +575,68 @@ fn two_osqp_solvers_fed_the_same_mpc_problems_agree_bit_for_bit() {
         assert_eq!(ra.iterations, rb.iterations, "tick {k}");
         assert_eq!(a.solution(), b.solution(), "tick {k}");
     }
+}
+
+/// The reference over the horizon is the command shaper's own future: the shaper, run on tick by
+/// tick with the command held, passes through the MPC's reference at every state time (from a
+/// state mid-ramp, with the shaper's limits equal to the tuning's comfort bounds); and it is
+/// not the acceleration-only ramp the MPC used before the shaper limited jerk.
+#[test]
+fn the_reference_is_the_command_shapers_future() {
+    use attendant_control::command::{CommandLimits, CommandShaper, VelocityCommand};
+    let w = chair();
+    let c = cfg();
+    let mut mpc = Mpc::new(c, mpc_cfg(20), steer(), 0.01).expect("mpc");
+    let mut shaper = CommandShaper::new(CommandLimits {
+        max_speed_m_s: 0.45,
+        max_yaw_rate_rad_s: 0.3,
+        max_accel_m_s2: c.tuning.accel_limit_m_s2,
+        max_yaw_accel_rad_s2: c.tuning.yaw_accel_limit_rad_s2,
+        max_jerk_m_s3: 1.0,
+        max_yaw_jerk_rad_s3: 1.0,
+        timeout_s: 10.0,
+    })
+    .expect("shaper");
+    let cmd = VelocityCommand {
+        v_m_s: 0.3,
+        omega_rad_s: -0.25,
+        stamp_s: 0.0,
+    };
+    let mut now = shaper.step(0.0, Some(cmd), 0.01);
+    for k in 1..25 {
+        now = shaper.step(k as f64 * 0.01, Some(cmd), 0.01);
+    }
+    assert!(
+        now.accel_m_s2 > 0.2 && now.yaw_accel_rad_s2 < -0.2,
+        "{now:?}"
+    );
+    let mut inp = input(&w, now.v_m_s, now.omega_rad_s, [0.3, -0.25]);
+    inp.prediction.speed_rate = [now.accel_m_s2, now.yaw_accel_rad_s2];
+    mpc.update(&inp).expect("update");
+    let mut future = vec![[now.v_m_s, now.omega_rad_s]];
+    for k in 25..300 {
+        let o = shaper.step(k as f64 * 0.01, Some(cmd), 0.01);
+        future.push([o.v_m_s, o.omega_rad_s]);
+    }
+    let mut gap_to_accel_only: f64 = 0.0;
+    for k in 1..=20 {
+        let t = 0.01 + (k - 1) as f64 * 0.075;
+        let i = (t / 0.01 + 1e-9).floor() as usize;
+        let f = t / 0.01 - i as f64;
+        let r = mpc.reference_speed(k);
+        for j in 0..2 {
+            let shaped = future[i][j] + f * (future[i + 1][j] - future[i][j]);
+            assert!(
+                (r[j] - shaped).abs() < 1e-12,
+                "state {k} axis {j}: MPC {} against the shaper's {shaped}",
+                r[j]
+            );
+            let start = [now.v_m_s, now.omega_rad_s][j];
+            let goal = [0.3, -0.25][j];
+            let a = [c.tuning.accel_limit_m_s2, c.tuning.yaw_accel_limit_rad_s2][j];
+            let accel_only = start + (goal - start).clamp(-a * t, a * t);
+            gap_to_accel_only = gap_to_accel_only.max((r[j] - accel_only).abs());
+        }
+    }
+    assert!(gap_to_accel_only > 0.01, "{gap_to_accel_only}");
 }

@@ -502,3 +502,59 @@ fn a_stuck_chair_under_a_runaway_command_is_pushed_as_if_the_command_led_by_the_
     let e = cfg.validate().expect_err("zero lead");
     assert!(e.to_string().contains("command_lead_limit"), "{e}");
 }
+
+/// Regression: the fallback decay (`fallback_lean_decay_rad_s`, 0.2 rad/s shipped) ran faster
+/// than a lean-rate bound below it — with the bound at 0.1 rad/s the constraint suite found the
+/// commanded lean stepping 2 mrad in a 10 ms tick when a solve fell back. The decay is now
+/// never faster than `tuning.lean_rate_limit_rad_s`; here the decay is set to 1 rad/s, a lean
+/// is built up, and the tracker goes stale (the same decay path).
+#[test]
+fn regression_the_fallback_decay_outran_the_lean_rate_bound() {
+    for f in [FormulationKind::Baseline, FormulationKind::Constrained] {
+        let name = f.name();
+        let text =
+            std::fs::read_to_string(root().join(format!("config/controller/pushing_{name}.toml")))
+                .expect("cfg");
+        let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+        cfg.clarabel.time_limit_s = 10.0;
+        cfg.fallback_lean_decay_rad_s = 1.0;
+        cfg.tuning.lean_rate_limit_rad_s = 0.1;
+        let chair = WheelchairModel::new(
+            WheelchairConfig::load(&root().join("config/wheelchair/occupied.toml")).expect("chair"),
+            9.81,
+        )
+        .expect("model");
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut prev = [0.0; 2];
+        for k in 0..100 {
+            prev = c
+                .step(&input(0.01 * k as f64, 0.0, &chair), 0.01)
+                .balance
+                .com_lean_rad;
+        }
+        assert!(prev[0] > 0.005, "{f:?}: no lean built up: {prev:?}");
+        let mut decayed = 0.0;
+        for k in 100..130 {
+            let mut inp = input(0.01 * k as f64, 0.0, &chair);
+            inp.chair.valid = false;
+            let o = c.step(&inp, 0.01);
+            assert_eq!(o.status, PushingStatus::TrackerStale);
+            for i in 0..2 {
+                let step = (o.balance.com_lean_rad[i] - prev[i]).abs();
+                assert!(
+                    step <= 0.1 * 0.01 + 1e-12,
+                    "{f:?} tick {k}: lean[{i}] stepped {step} rad"
+                );
+            }
+            decayed += prev[0] - o.balance.com_lean_rad[0];
+            prev = o.balance.com_lean_rad;
+        }
+        // it does decay, at the bound
+        assert!(
+            (decayed - 30.0 * 0.001).abs() < 1e-9 || prev[0] == 0.0,
+            "{f:?}: {decayed}"
+        );
+    }
+}

@@ -45,7 +45,8 @@ pub struct IdentificationConfig {
     pub rls: WheelchairRlsConfig,
     /// The estimate reaches the controller only while the EKF's mass 1σ is at most this
     /// fraction of the estimate (the RLS is not gated: its 5τ priming holds φ₀ anyway).
-    /// Typical 0.05–0.2; `inf` disables the gate. Default 0.1.
+    /// Typical 0.03–0.2; `inf` disables the gate. Default 0.05 (0.1 until the command was
+    /// jerk-limited: the slower ramp let the EKF pass 10 % while 40 % off, docs/estimation.md §2).
     pub publish_mass_relative_std: f64,
 }
 
@@ -56,7 +57,7 @@ impl Default for IdentificationConfig {
             estimator: ChairEstimatorKind::Ekf,
             ekf: WheelchairEkfConfig::default(),
             rls: WheelchairRlsConfig::default(),
-            publish_mass_relative_std: 0.1,
+            publish_mass_relative_std: 0.05,
         }
     }
 }

@@ -212,7 +212,7 @@ impl Runner {
                                 ..Default::default()
                             },
                             // the EKF's estimate reaches the controller once its mass 1σ is
-                            // below 10 % (docs/estimation.md §2)
+                            // below 5 % (the default gate; docs/estimation.md §2)
                             ..Default::default()
                         };
                         Some(

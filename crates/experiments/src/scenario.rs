@@ -155,6 +155,8 @@ pub fn default_limits() -> attendant_control::command::CommandLimits {
         max_yaw_rate_rad_s: 0.3,
         max_accel_m_s2: 0.35,
         max_yaw_accel_rad_s2: 0.3,
+        max_jerk_m_s3: 1.0,
+        max_yaw_jerk_rad_s3: 1.0,
         timeout_s: 0.3,
     }
 }

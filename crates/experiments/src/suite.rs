@@ -39,8 +39,10 @@ pub struct Tolerances {
     pub beta_rad: f64,
     /// On the achieved (true) CoM lean, either axis, over the forward lean bound, rad.
     pub achieved_lean_rad: f64,
-    /// The achieved CoM lean rate may reach this multiple of the commanded lean-rate bound.
-    pub achieved_lean_rate_factor: f64,
+    /// On the achieved CoM lean rate, over the commanded lean-rate bound, rad/s: the body's
+    /// lean rate also carries the balancer's own response to the chair's reaction and its
+    /// tracking overshoot, which the command cannot bound.
+    pub achieved_lean_rate_rad_s: f64,
     /// On the achieved β (the chair's heading from the hand positions), rad.
     pub achieved_beta_rad: f64,
     /// On the end-effector displacement from its target (workspace margin), per axis, m.
@@ -56,7 +58,7 @@ impl Default for Tolerances {
             lean_step_rad: 1e-6,
             beta_rad: 1e-9,
             achieved_lean_rad: 2f64.to_radians(),
-            achieved_lean_rate_factor: 2.0,
+            achieved_lean_rate_rad_s: 0.2,
             achieved_beta_rad: 5f64.to_radians(),
             workspace_m: 0.03,
             arm_force_n: 20.0,
@@ -384,7 +386,7 @@ fn check_achieved(
             out.worst_achieved_lean_rate_ratio = out
                 .worst_achieved_lean_rate_ratio
                 .max(rate / t.lean_rate_limit_rad_s);
-            if rate > tol.achieved_lean_rate_factor * t.lean_rate_limit_rad_s {
+            if rate > t.lean_rate_limit_rad_s + tol.achieved_lean_rate_rad_s {
                 push_capped(
                     &mut out.achieved_violations,
                     format!("achieved lean rate {rate:.3} rad/s at {time:.3} s"),

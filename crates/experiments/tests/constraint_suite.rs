@@ -118,7 +118,9 @@ fn random_pushing_runs_stay_within_their_limits() {
 /// against 0.45 m/s, lean 6°, then a yaw breakaway at 1.4 rad/s and a lateral fall). Held with
 /// `command_lead_limit` (the tracked command asks at most 0.2 m/s and 0.3 rad/s beyond the chair): none
 /// falls; seed 431 fell with a 0.2 rad/s yaw lead and is kept here. (Seeds 411, 796 and 873 had stopped falling earlier, with the IMU dead reckoning and
-/// the arm task-inertia cap.) `--nocapture` prints what each seed drew.
+/// the arm task-inertia cap; baseline 678, the one fall left with the lead limit, stopped with
+/// the jerk-limited command; with a 0.1–0.2 rad/s lean-rate bound baseline 614 and 873 fell:
+/// docs/command-shaping.md.) `--nocapture` prints what each seed drew.
 #[test]
 fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     rerun_known_falls(
@@ -126,8 +128,8 @@ fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
             (
                 Variant::BOTH[0],
                 &[
-                    263_u64, 289, 411, 431, 436, 527, 534, 548, 695, 775, 795, 796, 841, 873, 876,
-                    971,
+                    263_u64, 289, 411, 431, 436, 527, 534, 548, 614, 678, 695, 775, 795, 796, 841,
+                    873, 876, 971,
                 ][..],
             ),
             (Variant::BOTH[1], &[614_u64][..]),
@@ -162,8 +164,9 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
 /// The achieved limits the CI sample's seeds break (2026-12-13, seeds 1–8): the formulations
 /// bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector displacement it
 /// implies, but the grasp force the arms exert while a heavy chair (110–160 kg) accelerates or
-/// turns peaks at 1.25–6.8× the limit, and the hands drift up to 2.2× the workspace margin from
-/// their targets (seed 2, a turn; with the arm task-inertia cap and the command lead limit).
+/// turns peaks at 1.45–3.8× the limit (1.25–6.8× before the jerk-limited command and the
+/// 0.2 rad/s lean-rate bound), and the hands drift up to 2.4× the workspace margin from
+/// their targets (seed 2, a turn).
 /// Known failing, hence ignored. (Seeds 3 and 6, and the MPC's 3 and 4, left
 /// this list with the singularity-robust task inertia: `regression_singular_arm_…` below.)
 #[test]
@@ -225,13 +228,29 @@ fn regression_singular_arm_task_force_broke_the_arm_force_limit() {
     assert!(failed.is_empty(), "{failed:?}");
 }
 
-/// The fall left in the 1000-seed suite with the command lead limit [0.2 m/s, 0.3 rad/s]
-/// (2026-12-13): baseline seed 678 of 1000 unperturbed (constrained and MPC none; perturbed none).
+/// The fall left in the 1000-seed suite with the command lead limit [0.2 m/s, 0.3 rad/s] and the
+/// jerk-limited command (2026-12-13, fourth session): baseline seed 280 of 1000 unperturbed
+/// (146.8 kg payload, bearing friction ×2.8; reversing from −0.28 to 0.46 m/s while turning at
+/// −0.28 rad/s the chair's yaw breaks away to −1.6 rad/s at 5.6 s, and braking it from 0.5 m/s
+/// the robot leans back to the −6.9° lean bound and falls backwards at 7.1 s; constrained and
+/// MPC none). Baseline 678, the fall left before, stopped falling with the jerk-limited command.
 /// Known failing, hence ignored; `-- --ignored --nocapture` prints what it drew.
 #[test]
 #[ignore = "known fall found by the suite, not fixed yet"]
 fn regression_fall_left_with_the_command_lead_limit() {
-    rerun_known_falls(&[(Variant::BOTH[0], &[678_u64][..])], false);
+    rerun_known_falls(&[(Variant::BOTH[0], &[280_u64][..])], false);
+}
+
+/// The fall with perturbations left with the jerk-limited command (2026-12-13, fourth session):
+/// constrained seed 837 of 1000 (132.8 kg payload; the command reverses from 0.33 to −0.30 m/s
+/// while turning at 0.23 rad/s, and the IMU drops out for 0.2 s at 4.06 s, in the middle of the
+/// braking: one arm takes 345 N, the chair yaws at −1.6 rad/s and, still rolling forward at
+/// 0.4 m/s against the reversed command, pushes the robot over backwards at 5.3 s; baseline and
+/// MPC none; before the jerk limit no perturbed run fell). Known failing, hence ignored.
+#[test]
+#[ignore = "known fall found by the suite, not fixed yet"]
+fn regression_perturbed_fall_left_with_the_jerk_limited_command() {
+    rerun_known_falls(&[(Variant::BOTH[1], &[837_u64][..])], true);
 }
 
 /// Reruns known-falling seeds, printing what each drew; fails while any still falls.

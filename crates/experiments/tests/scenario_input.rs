@@ -86,7 +86,7 @@ fn impossible_values_are_rejected() {
     );
     rejected(&with_cmd, &["command", "segments[1]"]);
     let limits = format!(
-        "{}\n[command_limits]\nmax_speed_m_s = 0.0\nmax_yaw_rate_rad_s = 0.3\nmax_accel_m_s2 = 0.35\nmax_yaw_accel_rad_s2 = 0.6\ntimeout_s = 0.3\n",
+        "{}\n[command_limits]\nmax_speed_m_s = 0.0\nmax_yaw_rate_rad_s = 0.3\nmax_accel_m_s2 = 0.35\nmax_yaw_accel_rad_s2 = 0.6\nmax_jerk_m_s3 = 1.0\nmax_yaw_jerk_rad_s3 = 1.0\ntimeout_s = 0.3\n",
         base()
     );
     rejected(&limits, &["command_limits.max_speed_m_s"]);

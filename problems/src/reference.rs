@@ -4,12 +4,15 @@
 /// One tick of a jerk- and acceleration-limited ramp of `value` (with its rate `rate`) toward
 /// `goal`: the rate moves toward the largest one from which ramping it down at `jerk` still stops
 /// at the goal — `r² / (2 J) + r dt / 2 = |e|` (the discrete ramp-down), capped at `max_rate` — by
-/// at most `jerk · dt`. The tick that lands on the goal sets the rate that lands exactly (a jump of
-/// at most about `jerk · dt`, so the jerk there can exceed the limit by a fraction of it). A goal
+/// at most `jerk · dt`. The tick that lands on the goal sets the rate that lands exactly (the rate
+/// then changes by at most `2 · jerk · dt`, on that one tick) and returns the goal itself. A goal
 /// that moves mid-ramp can be overshot by the rate's ramp-down, `r² / (2 J)`. Written here because
-/// the online jerk-limited generators of the crates we could use (e.g. Ruckig bindings) need a
-/// system library and plan whole trajectories. Returns the new value and rate; non-finite inputs
-/// or `dt = 0` hold the value with zero rate.
+/// the Rust ports of Ruckig (`rsruckig`, `ruckig`) solve the general time-optimal multi-DoF problem
+/// (position targets, waypoints, `Vec` parameters), while the MPC has to replay this exact per-tick
+/// recursion over its horizon (`mpc::Mpc`); the recursion is a few lines, so it is written here and
+/// checked against the closed-form minimum time (attendant-control's `tests/command_shaping.rs`),
+/// not against Ruckig's velocity interface. Returns the new value and rate; non-finite inputs or
+/// `dt = 0` hold the value with zero rate.
 pub fn jerk_limited(
     value: f64,
     rate: f64,

@@ -182,3 +182,50 @@ fn the_pushing_rate_in_the_config_sets_the_command_tick() {
         updates[1]
     );
 }
+
+/// Regression: with an acceleration-only command ramp every deceleration of the command was a step
+/// of the lean, and a balancing robot leans back by first rolling its ball forward — so the
+/// 34.6 kg chair (baseline) sped *up* from 0.29 to 0.43 m/s when the command went from 0.30 to
+/// 0.25 m/s, and from 0.24 to 0.39 m/s when it stopped (docs/command-shaping.md). With the
+/// jerk-limited command: 0.285 → 0.352 and 0.237 → 0.320 m/s. The bound sits between the two.
+#[test]
+fn regression_a_switched_deceleration_pushed_the_chair_faster() {
+    let sc = pushing_scenario(
+        &template(),
+        "decelerations",
+        "loaded",
+        Variant::BOTH[0],
+        vec![seg(1.0, 0.3, 0.0), seg(5.0, 0.25, 0.2), seg(9.0, 0.0, 0.0)],
+        11.0,
+        ParameterSource::Truth,
+    )
+    .expect("scenario");
+    let (s, summary) = record(&sc).expect("run");
+    assert!(!summary.fallen);
+    let speed_at = |t0: f64| {
+        s.speed
+            .iter()
+            .find(|(t, _)| *t >= t0)
+            .map(|x| x.1)
+            .expect("sample")
+    };
+    let peak_in = |a: f64, b: f64| {
+        s.speed
+            .iter()
+            .filter(|(t, _)| *t >= a && *t < b)
+            .map(|x| x.1)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    for (t0, t1) in [(5.0, 6.0), (9.0, 10.5)] {
+        let before = speed_at(t0);
+        let overspeed = peak_in(t0, t1) - before;
+        eprintln!(
+            "deceleration at {t0} s: {before:.3} m/s, peak {:.3} m/s",
+            before + overspeed
+        );
+        assert!(
+            overspeed < 0.11,
+            "the chair sped up by {overspeed:.3} m/s after the command slowed at {t0} s"
+        );
+    }
+}

@@ -127,8 +127,9 @@ pub struct MpcConfig {
     /// `max_yaw_jerk_rad_s3`; typical 0.5–4): the reference over the horizon is the shaped
     /// command's own future — from its speed and rate now toward its goal, jerk-limited by these
     /// and acceleration-limited by the tuning's comfort bounds (`reference::jerk_limited`). An
-    /// acceleration-only ramp here, against a jerk-limited shaper, expected the command ahead of
-    /// where it would be and the occupied 0.2 m/s step's t90 went from 0.76 to 2.03 s.
+    /// acceleration-only ramp here expected the jerk-limited command ahead of where it would be;
+    /// matching it lowered the harness's MPC peak chair jerk by 6–34 %, the t90s within 0.03 s
+    /// (`compare --quick`, measured before the integral change; docs/command-shaping.md).
     pub reference_jerk: [f64; 2],
 }
 
@@ -730,12 +731,6 @@ impl Mpc {
         }
     }
 
-    /// The reference speed j at the end of stage k − 1 (state k, k ≥ 1), from
-    /// [`Mpc::predict_reference`].
-    fn reference(&self, j: usize, k: usize) -> f64 {
-        self.reference[k.min(MAX_HORIZON)][j]
-    }
-
     /// Predicts the shaped command over the horizon: from its speed and rate now toward its
     /// goal, one controller tick at a time with the shaper's ramp ([`jerk_limited`], the tuning's
     /// acceleration bounds and [`MpcConfig::reference_jerk`]), sampled (linearly between ticks)
@@ -803,10 +798,9 @@ impl Mpc {
         for t in &self.terms {
             let d = match t.konst {
                 Konst::Zero => 0.0,
-                Konst::Reference { k, j } => self.reference(j, k),
+                Konst::Reference { k, j } => self.reference_speed(k)[j],
                 Konst::LeanReference { k, j } => {
-                    let r = [self.reference(0, k + 1), self.reference(1, k + 1)];
-                    self.quasi_static_lean(input, r)[j]
+                    self.quasi_static_lean(input, self.reference_speed(k + 1))[j]
                 }
                 Konst::Prev { j, f } => {
                     f * if j < 2 {

@@ -24,7 +24,7 @@ pub struct CommandLimits {
     /// ramps the acceleration instead of switching it: every change of the commanded
     /// acceleration is a change of the lean the pushing controller asks for, and a balancing
     /// robot changes its lean by first rolling its ball the other way — a switched deceleration
-    /// pushed a 34.6 kg chair from 0.29 to 0.43 m/s before it slowed (docs/pushing.md).
+    /// pushed a 34.6 kg chair from 0.29 to 0.43 m/s before it slowed (docs/command-shaping.md).
     pub max_jerk_m_s3: f64,
     /// |d²ω/dt²| limit, rad/s³ (typical 1–4).
     pub max_yaw_jerk_rad_s3: f64,

@@ -147,7 +147,13 @@ fn a_stale_command_stream_stops_with_the_same_jerk_limit() {
         prev_a = o.accel_m_s2;
     }
     let t_stop = stopped.expect("never stopped");
-    assert!(t_stop < t, "stopped at {t_stop}");
+    // the last command is stamped 1.99 s, stale after the timeout; from 0.45 m/s at rest the
+    // stop takes the minimum time of the ramp (the shaper had reached 0.45 m/s by 1.64 s)
+    let t_min = 1.99 + l.timeout_s + minimum_time_s(0.45, l.max_accel_m_s2, l.max_jerk_m_s3);
+    assert!(
+        (t_stop - t_min).abs() <= 3.0 * DT,
+        "stopped at {t_stop} s, expected {t_min} s (t = {t})"
+    );
 }
 
 #[test]

@@ -495,9 +495,9 @@ fn a_stuck_chair_under_a_runaway_command_is_pushed_as_if_the_command_led_by_the_
             );
         }
     }
-    let text = std::fs::read_to_string(root().join("config/controller/pushing_constrained.toml"))
-        .expect("cfg");
-    let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    let mut cfg = *controller(FormulationKind::Constrained, SolverKind::Clarabel)
+        .0
+        .config();
     cfg.command_lead_limit = [0.0, 0.2];
     let e = cfg.validate().expect_err("zero lead");
     assert!(e.to_string().contains("command_lead_limit"), "{e}");
@@ -511,19 +511,10 @@ fn a_stuck_chair_under_a_runaway_command_is_pushed_as_if_the_command_led_by_the_
 #[test]
 fn regression_the_fallback_decay_outran_the_lean_rate_bound() {
     for f in [FormulationKind::Baseline, FormulationKind::Constrained] {
-        let name = f.name();
-        let text =
-            std::fs::read_to_string(root().join(format!("config/controller/pushing_{name}.toml")))
-                .expect("cfg");
-        let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
-        cfg.clarabel.time_limit_s = 10.0;
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let mut cfg = *c.config();
         cfg.fallback_lean_decay_rad_s = 1.0;
         cfg.tuning.lean_rate_limit_rad_s = 0.1;
-        let chair = WheelchairModel::new(
-            WheelchairConfig::load(&root().join("config/wheelchair/occupied.toml")).expect("chair"),
-            9.81,
-        )
-        .expect("model");
         let mut c =
             PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
                 .expect("controller");

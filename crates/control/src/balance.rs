@@ -29,6 +29,10 @@ pub struct BalanceConfig {
     pub lean_ki_m_s2_per_rad: f64,
     /// Outer PID derivative gain on the measured lean rate, m/rad. Typical 0–1.
     pub lean_kd_m_per_rad: f64,
+    /// The same gain while the layer above commands the lean (`release_position`, i.e. while
+    /// pushing), m/rad: with a chair on the arms the lean loop needs more damping than alone.
+    /// Typical 0.3–0.8; docs/balancing.md.
+    pub pushing_lean_kd_m_per_rad: f64,
     /// Inner PD proportional gain on the ball-velocity error, N·m/(m/s). Typical 50–150.
     pub velocity_kp_n_m_s_per_m: f64,
     /// Inner PD derivative gain, N·m/(m/s²). Typical 0–2.
@@ -72,6 +76,7 @@ impl BalanceConfig {
         positive("lean_kp_m_s_per_rad", self.lean_kp_m_s_per_rad)?;
         positive("lean_ki_m_s2_per_rad", self.lean_ki_m_s2_per_rad)?;
         non_negative("lean_kd_m_per_rad", self.lean_kd_m_per_rad)?;
+        non_negative("pushing_lean_kd_m_per_rad", self.pushing_lean_kd_m_per_rad)?;
         positive("velocity_kp_n_m_s_per_m", self.velocity_kp_n_m_s_per_m)?;
         non_negative("velocity_kd_n_m_s2_per_m", self.velocity_kd_n_m_s2_per_m)?;
         positive("derivative_filter_hz", self.derivative_filter_hz)?;
@@ -304,6 +309,11 @@ impl Balancer {
             self.station_integral_h = [0.0; 2];
         }
         let station = if cmd.release_position { 0.0 } else { 1.0 };
+        let lean_kd = if cmd.release_position {
+            c.pushing_lean_kd_m_per_rad
+        } else {
+            c.lean_kd_m_per_rad
+        };
         for p in 0..2 {
             let psi = lean[p] + offset[p];
             if c.station_ki_rad_per_m_s > 0.0 && !cmd.release_position {
@@ -326,7 +336,7 @@ impl Balancer {
             let st = &mut self.planes[p];
             let v_d = (c.lean_kp_m_s_per_rad * e
                 + c.lean_ki_m_s2_per_rad * st.integral
-                + c.lean_kd_m_per_rad * lean_rate[p])
+                + lean_kd * lean_rate[p])
                 .clamp(-c.ball_speed_limit_m_s, c.ball_speed_limit_m_s);
             let ev = v_d - v[p];
             if !st.primed {

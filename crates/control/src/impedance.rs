@@ -60,6 +60,11 @@ pub struct ImpedanceConfig {
     /// stays bounded instead of growing with `1/σ_min(J)²`). Typical 1.5–3× the arm's largest
     /// eigenvalue in its working posture (this arm: 7.5 kg at the grasp; shipped 12).
     pub max_task_inertia_kg: f64,
+    /// Largest horizontal task force per axis of {T}, N: F*'s x and y components in {T} are
+    /// clamped to ±this before `τ = Jᵀ F*`, so whatever the tracking error the arm does not
+    /// push the handle harder — it yields and its displacement grows. Typical: the pushing
+    /// formulation's `arm_force_limit_n` (80 N).
+    pub horizontal_force_limit_n: f64,
     /// Body model used for the task-space inertia.
     pub body_coupling: BodyCoupling,
     /// Compensate the body's (balancer-driven) angular acceleration: `F* −= Λ J_b q̈_b`,
@@ -90,7 +95,8 @@ impl ImpedanceConfig {
             self.nullspace_damping_n_m_s_per_rad,
         )?;
         non_negative("singularity_damping", self.singularity_damping)?;
-        positive("max_task_inertia_kg", self.max_task_inertia_kg)
+        positive("max_task_inertia_kg", self.max_task_inertia_kg)?;
+        positive("horizontal_force_limit_n", self.horizontal_force_limit_n)
     }
 
     /// Natural frequency ω_n = √(K/M) per axis, rad/s.
@@ -172,6 +178,8 @@ pub enum ImpedanceStatus {
     TorqueSaturated,
     /// J M⁻¹ Jᵀ was not invertible: gravity compensation only.
     Singular,
+    /// The horizontal task force was clamped to `horizontal_force_limit_n`.
+    ForceLimited,
 }
 
 /// One tick's output, with internals for logging.
@@ -454,8 +462,18 @@ impl ImpedanceController {
         }
         // singularity-robust Λ for the task force (the projector below keeps the exact one)
         let lambda_task = clamp_inertia(&lambda_inv, self.cfg.max_task_inertia_kg);
-        let f_star =
-            lambda_task * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
+        let f_raw = lambda_task * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
+        // the grasp force limit, per horizontal axis of {T}
+        let mut fh = rz.transpose() * f_raw;
+        let lim = self.cfg.horizontal_force_limit_n;
+        if fh.x.abs() > lim || fh.y.abs() > lim {
+            fh.x = fh.x.clamp(-lim, lim);
+            fh.y = fh.y.clamp(-lim, lim);
+            if status == ImpedanceStatus::Ok {
+                status = ImpedanceStatus::ForceLimited;
+            }
+        }
+        let f_star = rz * fh;
         // null-space posture torque, projected with the dynamically consistent null space
         let mut posture = Vec7::zeros();
         for k in 0..ARM_JOINTS {
@@ -467,7 +485,6 @@ impl ImpedanceController {
         let null_t = Mat7::identity() - ja.transpose() * jbar.transpose();
         let tau = ja.transpose() * f_star + h + mab_qdd_b + null_t * posture;
         let mut out = self.finish(tau, status, &x, &x_dot, &e, &rz);
-        let fh = rz.transpose() * f_star;
         out.task_force_h_n = [fh.x, fh.y, fh.z];
         out
     }

@@ -152,7 +152,9 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     // the same unconstrained problem by two solvers: the same closed loop. Measured agreement
     // on this subset: relative 1e-11 or better before the command lead limit, 1.2e-7 with it
     // (push_loaded_top_speed: the limit is a switch on the measured chair speed, and the
-    // solvers' round-off moves its switching tick); on the empty chair the loop amplifies the
+    // solvers' round-off moves its switching tick), 1.1e-6 with the arms' grasp force limit and
+    // the IK's posture rule (push_loaded_top_speed's mean forward speed), hence 1e-5; on the
+    // empty chair the loop amplifies the
     // solvers' round-off differences further: see `the_baseline_solvers_agree_tick_by_tick`
     for sc in [
         "push_steps_occupied",
@@ -165,7 +167,7 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
         assert_eq!(a.len(), b.len());
         for ((name, x), (_, y)) in a.iter().zip(&b) {
             assert!(
-                (x - y).abs() <= 1e-6 * x.abs().max(y.abs()) + 1e-12,
+                (x - y).abs() <= 1e-5 * x.abs().max(y.abs()) + 1e-12,
                 "{sc}: {name} closed form {x} vs Clarabel {y}"
             );
         }

@@ -1,5 +1,6 @@
 //! Inverse kinematics for the initial grasp: damped least squares on the arm joints only (body
-//! upright), from several seeds; the best solution within the joint limits wins.
+//! upright), from several seeds; of the solutions that reach the target, the one farthest from
+//! its joint stops wins.
 
 use attendant_interface::ARM_JOINTS;
 use attendant_model::multibody::MultibodyModel;
@@ -39,7 +40,7 @@ pub fn reach(
         [0.3, 0.8, 0.2, 1.2, -0.2, 0.4, 0.0],
         [-0.3, 0.8, -0.2, 1.2, 0.2, 0.4, 0.0],
     ];
-    let mut best: Option<([f64; ARM_JOINTS], f64)> = None;
+    let mut best: Option<([f64; ARM_JOINTS], f64, f64)> = None;
     for seed in seeds {
         let mut q = *base_q;
         for j in 0..ARM_JOINTS {
@@ -79,16 +80,34 @@ pub fn reach(
             }
         }
         let mut sol = [0.0; ARM_JOINTS];
+        let mut stop_margin = f64::INFINITY;
         for j in 0..ARM_JOINTS {
-            sol[j] = q[ix.arm[s][j]];
+            let i = ix.arm[s][j];
+            let b = &model.bodies()[i];
+            sol[j] = q[i];
+            stop_margin = stop_margin.min(q[i] - b.lower_rad).min(b.upper_rad - q[i]);
         }
-        if best.is_none_or(|(_, r)| residual < r) {
-            best = Some((sol, residual));
+        // among the seeds that reach the target, the posture farthest from a joint stop wins
+        // (with the closest-residual rule the grasp sat 0.167 rad above the shoulder's −2° stop,
+        // 0.201 with this one, and the stop's force reached the handles whenever the chair
+        // pulled an arm out; docs/impedance.md); if none reaches it, the closest
+        const REACHED_M: f64 = 1e-6;
+        let better = match best {
+            None => true,
+            Some((_, r, m)) => match (residual < REACHED_M, r < REACHED_M) {
+                (true, true) => stop_margin > m,
+                (true, false) => true,
+                (false, true) => false,
+                (false, false) => residual < r,
+            },
+        };
+        if better {
+            best = Some((sol, residual, stop_margin));
         }
     }
     match best {
-        Some((q, r)) if r < 1e-4 => Ok(q),
-        Some((_, r)) => Err(SimError::Unreachable {
+        Some((q, r, _)) if r < 1e-4 => Ok(q),
+        Some((_, r, _)) => Err(SimError::Unreachable {
             side: side.prefix(),
             residual_m: r,
         }),

@@ -61,9 +61,10 @@ pub struct ImpedanceConfig {
     /// eigenvalue in its working posture (this arm: 7.5 kg at the grasp; shipped 12).
     pub max_task_inertia_kg: f64,
     /// Largest horizontal task force per axis of {T}, N: F*'s x and y components in {T} are
-    /// clamped to ±this before `τ = Jᵀ F*`, so whatever the tracking error the arm does not
-    /// push the handle harder — it yields and its displacement grows. Typical: the pushing
-    /// formulation's `arm_force_limit_n` (80 N).
+    /// clamped to ±this before `τ = Jᵀ F*`, so whatever the tracking error the commanded task
+    /// force stays bounded — the arm yields and its displacement grows. (What the handle feels
+    /// also has the arm's inertia and, at a joint stop, the stop's force in it; neither is
+    /// bounded by this.) Typical: the pushing formulation's `arm_force_limit_n` (80 N).
     pub horizontal_force_limit_n: f64,
     /// Body model used for the task-space inertia.
     pub body_coupling: BodyCoupling,
@@ -178,7 +179,8 @@ pub enum ImpedanceStatus {
     TorqueSaturated,
     /// J M⁻¹ Jᵀ was not invertible: gravity compensation only.
     Singular,
-    /// The horizontal task force was clamped to `horizontal_force_limit_n`.
+    /// The horizontal task force was clamped to `horizontal_force_limit_n` (a torque
+    /// saturation on the same tick reports `TorqueSaturated`; `force_limited` says both).
     ForceLimited,
 }
 
@@ -193,8 +195,12 @@ pub struct ImpedanceOutput {
     pub ee_velocity_h_m_s: [f64; 3],
     /// Tracking error e = x − x_d in {T}, m.
     pub error_h_m: [f64; 3],
-    /// Commanded task force F* in {T}, N (without the gravity/bias share).
+    /// Commanded task force F* in {T}, N (without the gravity/bias share), after the grasp
+    /// force limit.
     pub task_force_h_n: [f64; 3],
+    /// Whether the grasp force limit clamped F* this tick (also when the status reports the
+    /// more severe `TorqueSaturated`).
+    pub force_limited: bool,
     /// Status.
     pub status: ImpedanceStatus,
 }
@@ -463,10 +469,21 @@ impl ImpedanceController {
         // singularity-robust Λ for the task force (the projector below keeps the exact one)
         let lambda_task = clamp_inertia(&lambda_inv, self.cfg.max_task_inertia_kg);
         let f_raw = lambda_task * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
+        if !f_raw.iter().all(|v| v.is_finite()) {
+            return self.gravity_only(
+                h,
+                status_or(status, ImpedanceStatus::Singular),
+                &x,
+                &x_dot,
+                &e,
+                &rz,
+            );
+        }
         // the grasp force limit, per horizontal axis of {T}
         let mut fh = rz.transpose() * f_raw;
         let lim = self.cfg.horizontal_force_limit_n;
-        if fh.x.abs() > lim || fh.y.abs() > lim {
+        let force_limited = fh.x.abs() > lim || fh.y.abs() > lim;
+        if force_limited {
             fh.x = fh.x.clamp(-lim, lim);
             fh.y = fh.y.clamp(-lim, lim);
             if status == ImpedanceStatus::Ok {
@@ -486,6 +503,7 @@ impl ImpedanceController {
         let tau = ja.transpose() * f_star + h + mab_qdd_b + null_t * posture;
         let mut out = self.finish(tau, status, &x, &x_dot, &e, &rz);
         out.task_force_h_n = [fh.x, fh.y, fh.z];
+        out.force_limited = force_limited;
         out
     }
 
@@ -515,7 +533,9 @@ impl ImpedanceController {
             let lim = self.effort_limit_n_m[k];
             let t = if tau[k].is_finite() { tau[k] } else { 0.0 };
             out.tau_n_m[k] = t.clamp(-lim, lim);
-            if out.tau_n_m[k] != t && status == ImpedanceStatus::Ok {
+            if out.tau_n_m[k] != t
+                && matches!(status, ImpedanceStatus::Ok | ImpedanceStatus::ForceLimited)
+            {
                 status = ImpedanceStatus::TorqueSaturated;
             }
         }

@@ -12,7 +12,8 @@ use attendant_control::impedance::{
 use attendant_control::lowlevel::LowLevelConfig;
 use attendant_model::robot::{RobotDescription, Side};
 
-/// The grasp posture the simulator's IK gives for the occupied chair.
+/// A grasp posture the simulator's IK gave for the occupied chair (before its posture rule
+/// changed; j2 0.195 rad above its stop).
 const GRASP_Q: [f64; 7] = [0.19, 0.16, -0.19, 1.15, -0.30, 0.43, 0.20];
 
 fn setup(limit_n: f64) -> (ImpedanceController, ImpedanceConfig) {
@@ -27,17 +28,31 @@ fn setup(limit_n: f64) -> (ImpedanceController, ImpedanceConfig) {
     (c, cfg.impedance)
 }
 
-/// A resting arm whose hand is `offset` from its target.
-fn input(c: &mut ImpedanceController, q: [f64; 7], offset: [f64; 3]) -> ImpedanceInput {
+/// A resting arm whose hand is `offset_t` (in the target frame {T}, yawed `frame_yaw_rad` from
+/// the body's heading) from its target.
+fn input(
+    c: &mut ImpedanceController,
+    q: [f64; 7],
+    offset_t: [f64; 3],
+    frame_yaw_rad: f64,
+) -> ImpedanceInput {
     let body = BodyState::default();
     let x = c.ee_position_h_m(&body, &q);
+    // the hand in {T}: rotated by −frame_yaw
+    let (s, co) = frame_yaw_rad.sin_cos();
+    let xt = [co * x[0] + s * x[1], -s * x[0] + co * x[1], x[2]];
     ImpedanceInput {
         q_rad: q,
         qd_rad_s: [0.0; 7],
         joints_valid: true,
         body,
         target: EeTarget {
-            position_h_m: [x[0] - offset[0], x[1] - offset[1], x[2] - offset[2]],
+            position_h_m: [
+                xt[0] - offset_t[0],
+                xt[1] - offset_t[1],
+                xt[2] - offset_t[2],
+            ],
+            frame_yaw_rad,
             ..Default::default()
         },
         posture_rad: q,
@@ -68,7 +83,7 @@ fn beyond_the_limit_the_horizontal_task_force_is_clamped_and_applied_by_the_join
     let offset = [0.25, -0.08, 0.02];
     let (mut limited, cfg) = setup(80.0);
     let (mut free, _) = setup(1e12);
-    let i = input(&mut limited, GRASP_Q, offset);
+    let i = input(&mut limited, GRASP_Q, offset, 0.0);
     let a = limited.step(&i, 1e-3);
     let b = free.step(&i, 1e-3);
     println!(
@@ -110,12 +125,35 @@ fn beyond_the_limit_the_horizontal_task_force_is_clamped_and_applied_by_the_join
     }
 }
 
+/// The clamp acts on the axes of the target frame {T}, not on the body heading's: with {T}
+/// yawed 0.7 rad the clamped components are those of {T}.
+#[test]
+fn the_force_limit_acts_in_the_target_frame() {
+    let offset = [0.25, -0.08, 0.02];
+    let (mut limited, _) = setup(80.0);
+    let (mut free, _) = setup(1e12);
+    let i = input(&mut limited, GRASP_Q, offset, 0.7);
+    let a = limited.step(&i, 1e-3);
+    let b = free.step(&i, 1e-3);
+    println!(
+        "{{T}} yawed 0.7 rad: raw F* {:.1?} N, limited {:.1?} N",
+        b.task_force_h_n, a.task_force_h_n
+    );
+    let raw = b.task_force_h_n;
+    assert!(raw[0].abs().max(raw[1].abs()) > 96.0, "{raw:?}");
+    assert!(a.force_limited && a.status == ImpedanceStatus::ForceLimited);
+    for k in 0..2 {
+        let want = b.task_force_h_n[k].clamp(-80.0, 80.0);
+        assert!((a.task_force_h_n[k] - want).abs() < 1e-9, "axis {k}");
+    }
+}
+
 #[test]
 fn within_the_limit_the_force_limit_changes_nothing() {
     let offset = [0.02, -0.01, 0.01];
     let (mut limited, _) = setup(80.0);
     let (mut free, _) = setup(1e12);
-    let i = input(&mut limited, GRASP_Q, offset);
+    let i = input(&mut limited, GRASP_Q, offset, 0.0);
     let a = limited.step(&i, 1e-3);
     let b = free.step(&i, 1e-3);
     assert!(b.task_force_h_n[0].abs() < 80.0 && b.task_force_h_n[1].abs() < 80.0);

@@ -13,7 +13,8 @@ use attendant_model::robot::{RobotDescription, Side};
 
 /// Left-arm posture near the singular region (j2 past its −2° limit, elbow nearly straight).
 const SINGULAR_Q: [f64; 7] = [0.74, -0.09, -0.07, 0.33, 0.06, 0.33, -0.004];
-/// The grasp posture the simulator's IK gives for the occupied chair.
+/// A grasp posture the simulator's IK gave for the occupied chair (before its posture rule
+/// changed; j2 0.195 rad above its stop).
 const GRASP_Q: [f64; 7] = [0.19, 0.16, -0.19, 1.15, -0.30, 0.43, 0.20];
 
 fn setup(max_kg: f64) -> (ImpedanceController, ImpedanceConfig) {
@@ -24,6 +25,8 @@ fn setup(max_kg: f64) -> (ImpedanceController, ImpedanceConfig) {
     )
     .expect("parse");
     cfg.impedance.max_task_inertia_kg = max_kg;
+    // this file tests the inertia cap alone: the grasp force limit off
+    cfg.impedance.horizontal_force_limit_n = 1e12;
     let c = ImpedanceController::new(cfg.impedance, &robot, Side::Left, &GRASP_Q).expect("arm");
     (c, cfg.impedance)
 }

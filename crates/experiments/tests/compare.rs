@@ -152,22 +152,22 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     // the same unconstrained problem by two solvers: the same closed loop. Measured agreement
     // on this subset: relative 1e-11 or better before the command lead limit, 1.2e-7 with it
     // (push_loaded_top_speed: the limit is a switch on the measured chair speed, and the
-    // solvers' round-off moves its switching tick), 1.1e-6 with the arms' grasp force limit and
-    // the IK's posture rule (push_loaded_top_speed's mean forward speed), hence 1e-5; on the
-    // empty chair the loop amplifies the
-    // solvers' round-off differences further: see `the_baseline_solvers_agree_tick_by_tick`
-    for sc in [
-        "push_steps_occupied",
-        "push_body_disturbance",
-        "push_turn_in_place",
-        "push_loaded_top_speed",
+    // solvers' round-off moves its switching tick), and on push_loaded_top_speed 1.1e-6 (its
+    // mean forward speed) with the arms' grasp force limit, one more switch — hence 1e-5 there,
+    // 1e-6 elsewhere. On the empty chair the loop amplifies the solvers' round-off differences
+    // further: see `the_baseline_solvers_agree_tick_by_tick`
+    for (sc, rel) in [
+        ("push_steps_occupied", 1e-6),
+        ("push_body_disturbance", 1e-6),
+        ("push_turn_in_place", 1e-6),
+        ("push_loaded_top_speed", 1e-5),
     ] {
         let a = trajectory_figures(row(&report, sc, BASELINE_CLOSED_FORM));
         let b = trajectory_figures(row(&report, sc, BASELINE_CLARABEL));
         assert_eq!(a.len(), b.len());
         for ((name, x), (_, y)) in a.iter().zip(&b) {
             assert!(
-                (x - y).abs() <= 1e-5 * x.abs().max(y.abs()) + 1e-12,
+                (x - y).abs() <= rel * x.abs().max(y.abs()) + 1e-12,
                 "{sc}: {name} closed form {x} vs Clarabel {y}"
             );
         }

@@ -181,7 +181,6 @@ fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
     for (v, seeds) in [
         (Variant::ALL[0], &[1_u64, 2, 4][..]),
         (Variant::ALL[1], &[1_u64, 2, 4][..]),
-        (Variant::ALL[2], &[1_u64, 2][..]),
     ] {
         for &seed in seeds {
             let case = draw(&template, v, seed, false).expect("case");
@@ -196,6 +195,29 @@ fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
             if !r.achieved_passed() {
                 failed.push((v.name(), seed));
             }
+        }
+    }
+    assert!(failed.is_empty(), "{failed:?}");
+}
+
+/// What broke: the MPC's runs of CI seeds 1 and 2 (148.7 / 130.2 kg payloads) broke the
+/// achieved arm-force limit and were in the ignored list above; with the impedance law's grasp
+/// force limit and the grasp posture away from the joint stops they reached 1.25 / 1.36× the
+/// 80 N limit (tolerance: 1.25×), and with the pushing lean damping as well 0.57 / 1.17×, every
+/// achieved limit held (fifth session).
+#[test]
+fn regression_mpc_arm_force_broke_its_limit_on_heavy_chairs() {
+    let template = template();
+    let mut failed = Vec::new();
+    for seed in [1_u64, 2] {
+        let case = draw(&template, Variant::ALL[2], seed, false).expect("case");
+        let r = run(&case, Tolerances::default()).expect("run");
+        println!(
+            "mpc seed {seed}: arm force {:.2}× limit, end-effector displacement {:.2}× margin",
+            r.worst_arm_force_ratio, r.worst_workspace_ratio,
+        );
+        if !r.achieved_passed() {
+            failed.push((seed, r.achieved_violations.first().cloned()));
         }
     }
     assert!(failed.is_empty(), "{failed:?}");

@@ -115,6 +115,12 @@ pub struct PushingControllerConfig {
     pub velocity_integral_limit: [f64; 2],
     /// Distance from the ball centre to the chair's rear-axle midpoint along the robot's x, m.
     pub standoff_axle_m: f64,
+    /// Move the hand targets with the commanded lean: each target is shifted by
+    /// `z sin φ` per axis (z its height above the ball centre, φ the commanded CoM lean), i.e.
+    /// it stays where the leaning body carries the shoulders, so leaning back to brake does not
+    /// stretch the arms (which pulled an arm onto its shoulder stop and its force onto the
+    /// handle) and leaning in to push does not fold them. docs/pushing.md.
+    pub targets_lean_with_body: bool,
     /// Below this commanded forward speed v_b the balancer's ball-velocity reference gains the
     /// lateral velocity of the robot's orbit about the rear-axle midpoint,
     /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`, ω the commanded yaw rate), m/s; 0 = off.
@@ -760,8 +766,13 @@ impl PushingController {
             g.handle_height_m - self.robot.ball_radius_m,
         );
         let mut ee = [EeTarget::default(); 2];
+        let z = g.handle_height_m - self.robot.ball_radius_m;
         for s in 0..2 {
             ee[s].position_h_m = targets[s];
+            if self.cfg.targets_lean_with_body {
+                ee[s].position_h_m[0] += z * self.lean_rad[0].sin();
+                ee[s].position_h_m[1] += z * self.lean_rad[1].sin();
+            }
         }
         self.out = PushingControllerOutput {
             balance: BalanceCommand {

@@ -549,3 +549,51 @@ fn regression_the_fallback_decay_outran_the_lean_rate_bound() {
         );
     }
 }
+
+/// With `targets_lean_with_body` the hand targets are the same targets shifted by `z sin φ`
+/// per axis (z: the handle height above the ball centre, φ: the commanded CoM lean this tick),
+/// i.e. carried with the leaning body; without it they do not depend on the lean. Same inputs,
+/// both settings, every formulation.
+#[test]
+fn the_hand_targets_move_with_the_commanded_lean() {
+    let chair_cfg =
+        WheelchairConfig::load(&root().join("config/wheelchair/occupied.toml")).expect("chair");
+    let z = chair_cfg.geometry.handle_height_m - robot().ball_radius_m;
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let mut on = *c.config();
+        on.targets_lean_with_body = true;
+        let mut off = on;
+        off.targets_lean_with_body = false;
+        let mut a =
+            PushingController::new(on, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut b =
+            PushingController::new(off, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut leaned = false;
+        for k in 0..30 {
+            let i = input(0.01 * (k + 1) as f64, 0.1, &chair);
+            let (oa, ob) = (a.step(&i, 0.01), b.step(&i, 0.01));
+            let lean = ob.balance.com_lean_rad;
+            assert_eq!(
+                oa.balance.com_lean_rad, lean,
+                "{f:?}: the lean must not change"
+            );
+            leaned |= lean[0].abs() > 1e-3;
+            for s in 0..2 {
+                let (pa, pb) = (oa.ee[s].position_h_m, ob.ee[s].position_h_m);
+                for (axis, phi) in [(0, lean[0]), (1, lean[1])] {
+                    let want = pb[axis] + z * phi.sin();
+                    assert!(
+                        (pa[axis] - want).abs() < 1e-12,
+                        "{f:?} tick {k} arm {s} axis {axis}: {} vs {want}",
+                        pa[axis]
+                    );
+                }
+                assert_eq!(pa[2], pb[2]);
+            }
+        }
+        assert!(leaned, "{f:?}: the fixture never leaned");
+    }
+}

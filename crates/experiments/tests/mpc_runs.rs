@@ -28,7 +28,19 @@ fn mpc_config() -> attendant_control::pushing::MpcSection {
 /// reproduces a run it was not fitted on (the empty chair, baseline formulation).
 #[test]
 fn lean_response_fit() {
-    let fit_on = scenario("push_step_occupied");
+    let mut fit_on = scenario("push_step_occupied");
+    // the lean response depends on how the arms couple the body to the chair: fit it with the
+    // MPC's own hand-target setting
+    let mpc_targets = {
+        let text = std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml"))
+            .expect("read");
+        let cfg: attendant_control::pushing::PushingControllerConfig =
+            toml::from_str(&text).expect("parse");
+        cfg.targets_lean_with_body
+    };
+    if let Some(p) = fit_on.pushing.as_mut() {
+        p.targets_lean_with_body = mpc_targets;
+    }
     let rec = lean_fit::record(&fit_on).expect("run");
     let fit = lean_fit::fit(&rec, 0).expect("fit");
     let r = fit.response;

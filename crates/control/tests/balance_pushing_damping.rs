@@ -6,16 +6,12 @@
 #![allow(missing_docs)]
 
 use attendant_control::balance::{BalanceCommand, BalanceInput, Balancer};
-use attendant_control::lowlevel::LowLevelConfig;
 use attendant_interface::{BallEncoders, ImuReading};
 
+mod common;
+
 fn config() -> attendant_control::balance::BalanceConfig {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let cfg: LowLevelConfig = toml::from_str(
-        &std::fs::read_to_string(root.join("config/controller/lowlevel.toml")).expect("cfg"),
-    )
-    .expect("parse");
-    cfg.balance
+    common::lowlevel_config().balance
 }
 
 fn first_tick(release_position: bool, lean_rate_rad_s: f64) -> f64 {

@@ -7,25 +7,34 @@
 #![allow(missing_docs)]
 
 use attendant_control::impedance::{
-    BodyState, EeTarget, ImpedanceConfig, ImpedanceController, ImpedanceInput, ImpedanceStatus,
+    BodyState, EeTarget, ImpedanceConfig, ImpedanceController, ImpedanceInput, ImpedanceOutput,
+    ImpedanceStatus,
 };
-use attendant_control::lowlevel::LowLevelConfig;
-use attendant_model::robot::{RobotDescription, Side};
+use attendant_model::robot::Side;
 
-/// A grasp posture the simulator's IK gave for the occupied chair (before its posture rule
-/// changed; j2 0.195 rad above its stop).
-const GRASP_Q: [f64; 7] = [0.19, 0.16, -0.19, 1.15, -0.30, 0.43, 0.20];
+mod common;
+use common::GRASP_Q;
 
 fn setup(limit_n: f64) -> (ImpedanceController, ImpedanceConfig) {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let robot = RobotDescription::load(&root.join("config/robot/ballbot.toml")).expect("robot");
-    let mut cfg: LowLevelConfig = toml::from_str(
-        &std::fs::read_to_string(root.join("config/controller/lowlevel.toml")).expect("cfg"),
-    )
-    .expect("parse");
+    let mut cfg = common::lowlevel_config();
     cfg.impedance.horizontal_force_limit_n = limit_n;
-    let c = ImpedanceController::new(cfg.impedance, &robot, Side::Left, &GRASP_Q).expect("arm");
+    let c = ImpedanceController::new(cfg.impedance, &common::robot(), Side::Left, &GRASP_Q)
+        .expect("arm");
     (c, cfg.impedance)
+}
+
+/// The limited law's horizontal task force is the unlimited one's clamped per axis of {T} to
+/// ±80 N, its vertical one the same.
+fn assert_clamped(limited: &ImpedanceOutput, free: &ImpedanceOutput) {
+    for k in 0..2 {
+        let want = free.task_force_h_n[k].clamp(-80.0, 80.0);
+        assert!(
+            (limited.task_force_h_n[k] - want).abs() < 1e-9,
+            "axis {k}: {} vs {want}",
+            limited.task_force_h_n[k]
+        );
+    }
+    assert!((limited.task_force_h_n[2] - free.task_force_h_n[2]).abs() < 1e-9);
 }
 
 /// A resting arm whose hand is `offset_t` (in the target frame {T}, yawed `frame_yaw_rad` from
@@ -102,15 +111,7 @@ fn beyond_the_limit_the_horizontal_task_force_is_clamped_and_applied_by_the_join
     );
     assert_eq!(a.status, ImpedanceStatus::ForceLimited);
     // clamped per axis, each keeping its sign; an axis inside the limit and z untouched
-    for k in 0..2 {
-        let want = b.task_force_h_n[k].clamp(-80.0, 80.0);
-        assert!(
-            (a.task_force_h_n[k] - want).abs() < 1e-9,
-            "axis {k}: {} vs {want}",
-            a.task_force_h_n[k]
-        );
-    }
-    assert!((a.task_force_h_n[2] - b.task_force_h_n[2]).abs() < 1e-9);
+    assert_clamped(&a, &b);
     // the torques differ by exactly Jᵀ ΔF: the clamped force is what the arm applies
     let j = fd_jacobian(&mut limited, GRASP_Q);
     for k in 0..7 {
@@ -142,10 +143,7 @@ fn the_force_limit_acts_in_the_target_frame() {
     let raw = b.task_force_h_n;
     assert!(raw[0].abs().max(raw[1].abs()) > 96.0, "{raw:?}");
     assert!(a.force_limited && a.status == ImpedanceStatus::ForceLimited);
-    for k in 0..2 {
-        let want = b.task_force_h_n[k].clamp(-80.0, 80.0);
-        assert!((a.task_force_h_n[k] - want).abs() < 1e-9, "axis {k}");
-    }
+    assert_clamped(&a, &b);
 }
 
 #[test]

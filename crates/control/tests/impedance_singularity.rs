@@ -8,26 +8,21 @@
 use attendant_control::impedance::{
     BodyState, EeTarget, ImpedanceConfig, ImpedanceController, ImpedanceInput,
 };
-use attendant_control::lowlevel::LowLevelConfig;
-use attendant_model::robot::{RobotDescription, Side};
+use attendant_model::robot::Side;
+
+mod common;
+use common::GRASP_Q;
 
 /// Left-arm posture near the singular region (j2 past its −2° limit, elbow nearly straight).
 const SINGULAR_Q: [f64; 7] = [0.74, -0.09, -0.07, 0.33, 0.06, 0.33, -0.004];
-/// A grasp posture the simulator's IK gave for the occupied chair (before its posture rule
-/// changed; j2 0.195 rad above its stop).
-const GRASP_Q: [f64; 7] = [0.19, 0.16, -0.19, 1.15, -0.30, 0.43, 0.20];
 
 fn setup(max_kg: f64) -> (ImpedanceController, ImpedanceConfig) {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let robot = RobotDescription::load(&root.join("config/robot/ballbot.toml")).expect("robot");
-    let mut cfg: LowLevelConfig = toml::from_str(
-        &std::fs::read_to_string(root.join("config/controller/lowlevel.toml")).expect("cfg"),
-    )
-    .expect("parse");
+    let mut cfg = common::lowlevel_config();
     cfg.impedance.max_task_inertia_kg = max_kg;
     // this file tests the inertia cap alone: the grasp force limit off
     cfg.impedance.horizontal_force_limit_n = 1e12;
-    let c = ImpedanceController::new(cfg.impedance, &robot, Side::Left, &GRASP_Q).expect("arm");
+    let c = ImpedanceController::new(cfg.impedance, &common::robot(), Side::Left, &GRASP_Q)
+        .expect("arm");
     (c, cfg.impedance)
 }
 

@@ -223,6 +223,12 @@ impl Balancer {
         &self.cfg
     }
 
+    /// The body orientation and rates the balancer used on its last tick: the IMU's reading, or
+    /// across an IMU gap the last one carried forward at its rates (dead reckoning).
+    pub fn body_estimate(&self) -> ImuReading {
+        self.last_imu
+    }
+
     /// Resets the station-keeping reference to the current odometry position.
     pub fn hold_here(&mut self) {
         self.reference_i_m = self.position_i_m;

@@ -75,6 +75,9 @@ pub struct LowLevelReport {
     pub balance_ran: bool,
     /// Whether the impedance loops ran this tick.
     pub impedance_ran: bool,
+    /// Whether the impedance loops ran on the balancer's dead-reckoned body orientation (the
+    /// IMU sample was stale or dropped) with fresh joint readings.
+    pub body_dead_reckoned: bool,
 }
 
 /// The composed low-level loops.
@@ -215,6 +218,17 @@ impl LowLevel {
                 .map_or(1.0 / self.cfg.impedance_rate_hz, |l| t - l);
             self.next_impedance_s = t + 1.0 / self.cfg.impedance_rate_hz;
             self.last_impedance_s = Some(t);
+            // across an IMU gap the arms keep running on their fresh joint readings with the
+            // balancer's dead-reckoned body: holding the whole last input instead froze the joint
+            // torques for the gap, and a frozen 80 N pair pushed on while the chair and the ball
+            // moved (constrained seed 837 with perturbations fell after a 0.2 s gap;
+            // docs/constraint-suite.md)
+            let imu = if imu_ok {
+                imu
+            } else {
+                self.balancer.body_estimate()
+            };
+            self.report.body_dead_reckoned = !imu_ok && arms_ok;
             let body = BodyState {
                 yaw_rad: imu.yaw_rad,
                 lean_x_rad: imu.lean_x_rad,
@@ -229,7 +243,7 @@ impl LowLevel {
                     &ImpedanceInput {
                         q_rad: frame.arms.value.q_rad[s],
                         qd_rad_s: frame.arms.value.qd_rad_s[s],
-                        joints_valid: arms_ok && imu_ok,
+                        joints_valid: arms_ok,
                         body,
                         target: crate::impedance::EeTarget {
                             frame_yaw_rad: sp.balance.yaw_rad,

@@ -325,6 +325,23 @@ pub fn lead_limited(cmd: &ShapedCommand, chair: &ChairTracking, lead: [f64; 2]) 
     out
 }
 
+/// Whether the shaped command is at rest: speed, yaw rate, their accelerations and their goals
+/// all below 1e-4 (m/s, rad/s, m/s², rad/s²). The jerk-limited shaper reaches exactly zero, so
+/// the threshold only absorbs rounding.
+pub fn command_at_rest(cmd: &ShapedCommand) -> bool {
+    const EPS: f64 = 1e-4;
+    [
+        cmd.v_m_s,
+        cmd.omega_rad_s,
+        cmd.accel_m_s2,
+        cmd.yaw_accel_rad_s2,
+        cmd.goal_v_m_s,
+        cmd.goal_omega_rad_s,
+    ]
+    .iter()
+    .all(|x| x.abs() < EPS)
+}
+
 /// Why the output is what it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum PushingStatus {
@@ -672,6 +689,8 @@ impl PushingController {
                 ideal_beta_rad: self.steering.beta_rad(),
                 clamped: false,
             }
+        } else if self.cfg.steering.hold_at_rest && command_at_rest(&cmd) {
+            self.steering.follow(self.steering.beta_rad(), dt)
         } else {
             self.steering.step(demand, g.handle_offset_m, dt)
         };

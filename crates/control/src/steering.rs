@@ -31,6 +31,14 @@ pub struct SteeringConfig {
     pub beta_rate_limit_rad_s: f64,
     /// Demand magnitude below which β is held (no direction to steer toward), N.
     pub min_demand_n: f64,
+    /// With the command at rest (speed, yaw rate, their accelerations and goals zero) β is held
+    /// where it is instead of following the demand (the quasi-static formulations; the MPC
+    /// chooses β itself). At a standstill the demand is the velocity integral's residue (a few
+    /// tenths of N·m over f_v ≈ 0), whose atan is ±90°: β wound to the 35° clamp within ≈ 6 s,
+    /// twisting the stopped chair through the hands (5.5 cm between the hands' errors) and
+    /// starting the next move from the clamp. Returning β to 0 instead turned the stopped chair
+    /// at the β rate (0.1 rad/s) under the passenger (docs/pushing.md, "steering at rest").
+    pub hold_at_rest: bool,
 }
 
 impl SteeringConfig {

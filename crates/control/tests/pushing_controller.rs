@@ -597,3 +597,61 @@ fn the_hand_targets_move_with_the_commanded_lean() {
         assert!(leaned, "{f:?}: the fixture never leaned");
     }
 }
+
+/// Regression: at a standstill with the command at rest, the velocity integral's residue over
+/// f_v ≈ 0 asked the steering law for ±90°, and β wound toward its 35° clamp, twisting the
+/// stopped chair through the hands. With `hold_at_rest` β stays where the move left it.
+#[test]
+fn regression_beta_wound_to_its_clamp_at_a_standstill() {
+    let (c, chair) = controller(FormulationKind::Baseline, SolverKind::ClosedForm);
+    let mut hold = *c.config();
+    hold.steering.hold_at_rest = true;
+    let mut follow = hold;
+    follow.steering.hold_at_rest = false;
+    let mut betas = Vec::new();
+    for cfg in [hold, follow] {
+        let mut ctl =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        // a turn the chair lags behind: β moves, the integrals charge
+        let mut t = 0.0;
+        for _ in 0..300 {
+            t += 0.01;
+            let mut i = input(t, 0.15, &chair);
+            i.command = ShapedCommand {
+                v_m_s: 0.2,
+                omega_rad_s: 0.15,
+                goal_v_m_s: 0.2,
+                goal_omega_rad_s: 0.15,
+                ..Default::default()
+            };
+            i.chair.value.yaw_rate_rad_s = 0.1;
+            ctl.step(&i, 0.01);
+        }
+        // stopped: command at rest, chair at rest
+        let mut at_stop = None;
+        let mut last = 0.0;
+        for _ in 0..300 {
+            t += 0.01;
+            let mut i = input(t, 0.0, &chair);
+            i.command = ShapedCommand::default();
+            i.chair.value.yaw_rate_rad_s = 0.0;
+            let out = ctl.step(&i, 0.01);
+            last = out.steering.beta_rad;
+            at_stop.get_or_insert(last);
+        }
+        betas.push((at_stop.expect("ticks"), last));
+    }
+    let (h0, h1) = betas[0];
+    let (f0, f1) = betas[1];
+    assert!(
+        h0.abs() > 0.01,
+        "the turn left β at {h0} rad: the fixture must steer"
+    );
+    assert_eq!(h1, h0, "held β moved at rest: {h0} → {h1} rad");
+    // without the hold the same standstill winds β away (this is what the test guards)
+    assert!(
+        (f1 - f0).abs() > 0.05,
+        "without the hold β moved only {f0} → {f1} rad: the fixture no longer shows the windup"
+    );
+}

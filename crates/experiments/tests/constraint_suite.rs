@@ -274,7 +274,9 @@ fn regression_fall_left_with_the_command_lead_limit() {
 /// braking: one arm takes 345 N, the chair yaws at −1.6 rad/s and, still rolling forward at
 /// 0.4 m/s against the reversed command, pushes the robot over backwards at 5.3 s; baseline and
 /// MPC none; before the jerk limit no perturbed run fell). Stands since the fifth session's arm
-/// changes (grasp force limit, grasp posture away from the stops): body lean 14.6° at most.
+/// changes (grasp force limit, grasp posture away from the stops): body lean 14.6° at most;
+/// 7.4° since the arms run on fresh joints with the dead-reckoned body across an IMU gap (sixth
+/// session; a change that altered only its first second had made it fall again).
 #[test]
 fn regression_perturbed_fall_left_with_the_jerk_limited_command() {
     rerun_known_falls(&[(Variant::BOTH[1], &[837_u64][..])], true);

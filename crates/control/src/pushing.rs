@@ -123,15 +123,27 @@ pub struct PushingControllerConfig {
     pub targets_lean_with_body: bool,
     /// Below this commanded forward speed v_b the balancer's ball-velocity reference gains the
     /// lateral velocity of the robot's orbit about the rear-axle midpoint,
-    /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`, ω the commanded yaw rate), m/s; 0 = off.
-    /// Turning in place the robot must move sideways at ω s, and the balancer's velocity term
-    /// (`station_kv`) leaned against it: 0.22–0.24 rad/s for a 0.3 rad/s command, 0.28–0.30
-    /// with the term. Faded out with speed because the unfaded term made the 0.3 rad/s turn at
-    /// 0.45 m/s run at 0.44–0.51 rad/s. Shipped 0 (off): with 0.1 turning the occupied chair
-    /// in place from rest overshoots its yaw rate by 55–76 % (docs/pushing.md). Typical 0.05–0.2
-    /// when on. Default 0.
+    /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`), m/s; 0 = off. ω is the chair's measured
+    /// yaw rate capped at the command's magnitude (0 when they disagree in sign): the robot
+    /// follows the turn the chair makes, never leads it. Turning in place the robot must move
+    /// sideways at ω s, and the balancer's velocity term (`station_kv`) leaned against it
+    /// (0.22 of 0.3 rad/s). Faded out with speed because the unfaded term made the 0.3 rad/s
+    /// turn at 0.45 m/s run at 0.44–0.51 rad/s. With the commanded ω instead of the measured
+    /// one it made turning in place from rest overshoot by 55–76 % (docs/pushing.md). Typical
+    /// 0.05–0.2 when on. Default 0.
     #[serde(default)]
     pub orbit_feedforward_below_m_s: f64,
+    /// Conditional integration of the velocity integral per axis [forward, yaw] (quasi-static
+    /// formulations): an error is not integrated while the last tick's planned wrench fell
+    /// short of its demand by more than `anti_windup_shortfall` in the error's direction (a
+    /// bound held the lean). On for yaw: turning the occupied chair in place from rest the
+    /// lateral lean sat on its bound while the casters swivelled, the integral wound, and the
+    /// chair overshot (20 % → 6.8 %). Off forward: there the constrained formulation's
+    /// acceleration bound holds the wrench short by design, and gating its integral slowed the
+    /// last 10 % of a step (load change t90 1.56 → 2.29 s). docs/pushing.md.
+    pub anti_windup: [bool; 2],
+    /// Shortfall [N, N·m] of the planned wrench below the demand that counts as saturated.
+    pub anti_windup_shortfall: [f64; 2],
     /// Largest lead of the tracked command over the measured chair speeds [m/s, rad/s]: the
     /// shaped command may ask for at most `lead` more speed than the chair has in the commanded
     /// direction (its acceleration dropped while held; [`lead_limited`]) — a reference
@@ -185,6 +197,12 @@ impl PushingControllerConfig {
             "orbit_feedforward_below_m_s",
             self.orbit_feedforward_below_m_s,
         )?;
+        for k in 0..2 {
+            non_negative(
+                &format!("anti_windup_shortfall[{k}]"),
+                self.anti_windup_shortfall[k],
+            )?;
+        }
         for k in 0..2 {
             positive(
                 &format!("command_lead_limit[{k}]"),
@@ -645,8 +663,16 @@ impl PushingController {
         for j in 0..2 {
             if ki[j] > 0.0 {
                 let lim = self.cfg.velocity_integral_limit[j] / ki[j];
-                self.velocity_integral[j] =
-                    (self.velocity_integral[j] + err[j] * dt).clamp(-lim, lim);
+                // conditional integration (anti-windup): while last tick's planned wrench fell
+                // short of its demand because a bound held the lean, an error pushing further
+                // the same way is not integrated
+                let (d, p) = (self.out.demand[j], self.out.planned_wrench[j]);
+                let short = !predictive
+                    && self.cfg.anti_windup[j]
+                    && d * err[j] > 0.0
+                    && p.abs() < d.abs() - self.cfg.anti_windup_shortfall[j];
+                let e = if short { 0.0 } else { err[j] };
+                self.velocity_integral[j] = (self.velocity_integral[j] + e * dt).clamp(-lim, lim);
                 integral_term[j] = ki[j] * self.velocity_integral[j];
             }
         }
@@ -689,7 +715,7 @@ impl PushingController {
                 ideal_beta_rad: self.steering.beta_rad(),
                 clamped: false,
             }
-        } else if self.cfg.steering.hold_at_rest && command_at_rest(&cmd) {
+        } else if command_at_rest(&cmd) || cmd.v_m_s.abs() < self.cfg.steering.hold_below_m_s {
             self.steering.follow(self.steering.beta_rad(), dt)
         } else {
             self.steering.step(demand, g.handle_offset_m, dt)
@@ -796,7 +822,10 @@ impl PushingController {
         self.out = PushingControllerOutput {
             balance: BalanceCommand {
                 com_lean_rad: self.lean_rad,
-                ball_velocity_m_s: [cmd.v_m_s, self.orbit_velocity_m_s(&cmd)],
+                ball_velocity_m_s: [
+                    cmd.v_m_s,
+                    self.orbit_velocity_m_s(&cmd, chair.yaw_rate_rad_s),
+                ],
                 yaw_rad: heading,
                 yaw_rate_rad_s: cmd.omega_rad_s,
                 release_position: true,
@@ -817,11 +846,19 @@ impl PushingController {
 
     /// The lateral ball velocity of the robot orbiting the rear-axle midpoint while turning at
     /// low forward speed (`orbit_feedforward_below_m_s`), {H}, m/s.
-    fn orbit_velocity_m_s(&self, cmd: &ShapedCommand) -> f64 {
+    fn orbit_velocity_m_s(&self, cmd: &ShapedCommand, measured: f64) -> f64 {
         let vb = self.cfg.orbit_feedforward_below_m_s;
         if vb > 0.0 {
             let fade = 1.0 - (cmd.v_m_s.abs() / vb).min(1.0);
-            -cmd.omega_rad_s * self.cfg.standoff_axle_m * fade
+            let w = if measured * cmd.omega_rad_s > 0.0 {
+                measured
+                    .abs()
+                    .min(cmd.omega_rad_s.abs())
+                    .copysign(cmd.omega_rad_s)
+            } else {
+                0.0
+            };
+            -w * self.cfg.standoff_axle_m * fade
         } else {
             0.0
         }

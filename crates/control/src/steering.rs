@@ -31,14 +31,17 @@ pub struct SteeringConfig {
     pub beta_rate_limit_rad_s: f64,
     /// Demand magnitude below which β is held (no direction to steer toward), N.
     pub min_demand_n: f64,
-    /// With the command at rest (speed, yaw rate, their accelerations and goals zero) β is held
-    /// where it is instead of following the demand (the quasi-static formulations; the MPC
-    /// chooses β itself). At a standstill the demand is the velocity integral's residue (a few
-    /// tenths of N·m over f_v ≈ 0), whose atan is ±90°: β wound to the 35° clamp within ≈ 6 s,
-    /// twisting the stopped chair through the hands (5.5 cm between the hands' errors) and
-    /// starting the next move from the clamp. Returning β to 0 instead turned the stopped chair
-    /// at the β rate (0.1 rad/s) under the passenger (docs/pushing.md, "steering at rest").
-    pub hold_at_rest: bool,
+    /// β is held where it is (instead of following the demand) while the commanded forward
+    /// speed is below this, m/s, and whenever the command is at rest (speed, yaw rate, their
+    /// accelerations and goals zero); 0 = only at rest. Quasi-static formulations only (the
+    /// MPC chooses β itself). With no forward force β cannot steer, but its motion still turns
+    /// the chair (the chair's yaw relative to the robot is −β): at a standstill the velocity
+    /// integral's residue over f_v ≈ 0 has an atan of ±90° and wound β to the 35° clamp,
+    /// twisting the stopped chair; turning in place from rest β wound at its rate bound and the
+    /// yaw rate overshot (38 % with the orbit feed-forward, held 6.8 %); entering a turn in
+    /// place from a turn at speed, β unwinding at 0.1 rad/s took 0.1 rad/s off the chair's yaw
+    /// rate (docs/pushing.md, "steering at low speed"). Typical 0.05–0.15.
+    pub hold_below_m_s: f64,
 }
 
 impl SteeringConfig {
@@ -49,7 +52,14 @@ impl SteeringConfig {
             return Err(FieldError::new("beta_limit_deg", "must be below 89°"));
         }
         positive("beta_rate_limit_rad_s", self.beta_rate_limit_rad_s)?;
-        positive("min_demand_n", self.min_demand_n)
+        positive("min_demand_n", self.min_demand_n)?;
+        if !(self.hold_below_m_s.is_finite() && self.hold_below_m_s >= 0.0) {
+            return Err(FieldError::new(
+                "hold_below_m_s",
+                "must be finite and non-negative (0 holds β only at rest)",
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -373,8 +373,10 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
 fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
     for f in FormulationKind::ALL {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        // shipped off (docs/pushing.md: the yaw overshoot it costs); switched on here
-        assert_eq!(c.config().orbit_feedforward_below_m_s, 0.0, "{f:?}");
+        // shipped on for the quasi-static formulations, off for the MPC (docs/pushing.md);
+        // switched on here for all three
+        let shipped = if f == FormulationKind::Mpc { 0.0 } else { 0.1 };
+        assert_eq!(c.config().orbit_feedforward_below_m_s, shipped, "{f:?}");
         let mut cfg = *c.config();
         cfg.orbit_feedforward_below_m_s = 0.1;
         let mut c =
@@ -600,58 +602,96 @@ fn the_hand_targets_move_with_the_commanded_lean() {
 
 /// Regression: at a standstill with the command at rest, the velocity integral's residue over
 /// f_v ≈ 0 asked the steering law for ±90°, and β wound toward its 35° clamp, twisting the
-/// stopped chair through the hands. With `hold_at_rest` β stays where the move left it.
+/// stopped chair through the hands. Now β is held at rest (and below `hold_below_m_s`).
 #[test]
 fn regression_beta_wound_to_its_clamp_at_a_standstill() {
     let (c, chair) = controller(FormulationKind::Baseline, SolverKind::ClosedForm);
-    let mut hold = *c.config();
-    hold.steering.hold_at_rest = true;
-    let mut follow = hold;
-    follow.steering.hold_at_rest = false;
-    let mut betas = Vec::new();
-    for cfg in [hold, follow] {
-        let mut ctl =
-            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
-                .expect("controller");
-        // a turn the chair lags behind: β moves, the integrals charge
-        let mut t = 0.0;
-        for _ in 0..300 {
-            t += 0.01;
-            let mut i = input(t, 0.15, &chair);
-            i.command = ShapedCommand {
-                v_m_s: 0.2,
-                omega_rad_s: 0.15,
-                goal_v_m_s: 0.2,
-                goal_omega_rad_s: 0.15,
-                ..Default::default()
-            };
-            i.chair.value.yaw_rate_rad_s = 0.1;
-            ctl.step(&i, 0.01);
-        }
-        // stopped: command at rest, chair at rest
-        let mut at_stop = None;
-        let mut last = 0.0;
-        for _ in 0..300 {
-            t += 0.01;
-            let mut i = input(t, 0.0, &chair);
-            i.command = ShapedCommand::default();
-            i.chair.value.yaw_rate_rad_s = 0.0;
-            let out = ctl.step(&i, 0.01);
-            last = out.steering.beta_rad;
-            at_stop.get_or_insert(last);
-        }
-        betas.push((at_stop.expect("ticks"), last));
+    // the rest rule holds β whatever hold_below_m_s is; without it (a huge min_demand_n would
+    // not do: it also stops steering) the same fixture is checked to wind β, through the
+    // steering law alone
+    let cfg = *c.config();
+    let mut ctl = PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+        .expect("controller");
+    // a turn the chair lags behind: β moves, the integrals charge
+    let mut t = 0.0;
+    for _ in 0..300 {
+        t += 0.01;
+        let mut i = input(t, 0.15, &chair);
+        i.command = ShapedCommand {
+            v_m_s: 0.2,
+            omega_rad_s: 0.15,
+            goal_v_m_s: 0.2,
+            goal_omega_rad_s: 0.15,
+            ..Default::default()
+        };
+        i.chair.value.yaw_rate_rad_s = 0.1;
+        ctl.step(&i, 0.01);
     }
-    let (h0, h1) = betas[0];
-    let (f0, f1) = betas[1];
+    // stopped: command at rest, chair at rest
+    let mut at_stop = None;
+    let mut last = 0.0;
+    let mut demand = [0.0; 2];
+    for _ in 0..300 {
+        t += 0.01;
+        let mut i = input(t, 0.0, &chair);
+        i.command = ShapedCommand::default();
+        i.chair.value.yaw_rate_rad_s = 0.0;
+        let out = ctl.step(&i, 0.01);
+        last = out.steering.beta_rad;
+        demand = out.demand;
+        at_stop.get_or_insert(last);
+    }
+    let h0 = at_stop.expect("ticks");
     assert!(
         h0.abs() > 0.01,
         "the turn left β at {h0} rad: the fixture must steer"
     );
-    assert_eq!(h1, h0, "held β moved at rest: {h0} → {h1} rad");
-    // without the hold the same standstill winds β away (this is what the test guards)
+    assert_eq!(last, h0, "held β moved at rest: {h0} → {last} rad");
+    // what the steering law alone would do with the standstill's residual demand: wind β away
+    let mut law = attendant_control::steering::Steering::new(cfg.steering).expect("steering");
+    let mut b = law.follow(h0, 1e3);
+    for _ in 0..300 {
+        b = law.step(demand, chair.config().geometry.handle_offset_m, 0.01);
+    }
     assert!(
-        (f1 - f0).abs() > 0.05,
-        "without the hold β moved only {f0} → {f1} rad: the fixture no longer shows the windup"
+        (b.beta_rad - h0).abs() > 0.05,
+        "the law alone moved β only {h0} → {} rad under the residual demand {demand:?}: the \
+         fixture no longer shows the windup",
+        b.beta_rad
     );
+}
+
+/// β is held while the commanded speed is below `hold_below_m_s` (nothing to steer with), and
+/// follows the steering law above it.
+#[test]
+fn beta_is_held_below_the_hold_speed_and_steers_above_it() {
+    let (c, chair) = controller(FormulationKind::Baseline, SolverKind::ClosedForm);
+    let cfg = *c.config();
+    assert!(cfg.steering.hold_below_m_s > 0.0, "shipped on");
+    for (v, held) in [(0.5 * cfg.steering.hold_below_m_s, true), (0.3, false)] {
+        let mut ctl =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut beta = 0.0;
+        for k in 0..100 {
+            let mut i = input(0.01 * (k + 1) as f64, v, &chair);
+            i.command = ShapedCommand {
+                v_m_s: v,
+                omega_rad_s: 0.3,
+                goal_v_m_s: v,
+                goal_omega_rad_s: 0.3,
+                ..Default::default()
+            };
+            i.chair.value.yaw_rate_rad_s = 0.1;
+            beta = ctl.step(&i, 0.01).steering.beta_rad;
+        }
+        if held {
+            assert_eq!(beta, 0.0, "v {v}: β moved to {beta} below the hold speed");
+        } else {
+            assert!(
+                beta.abs() > 0.05,
+                "v {v}: β stayed at {beta} above the hold speed"
+            );
+        }
+    }
 }

@@ -259,7 +259,7 @@ fn steering_angle_follows_the_geometry_and_agrees_with_the_paper_where_it_can() 
         beta_limit_deg: 35.0,
         beta_rate_limit_rad_s: 100.0,
         min_demand_n: 0.01,
-        hold_at_rest: true,
+        hold_below_m_s: 0.0,
     })
     .expect("s");
     let f = steady_state_demand(

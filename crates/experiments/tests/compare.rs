@@ -154,18 +154,36 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     // (push_loaded_top_speed: the limit is a switch on the measured chair speed, and the
     // solvers' round-off moves its switching tick), and on push_loaded_top_speed 1.1e-6 (its
     // mean forward speed) with the arms' grasp force limit, one more switch — hence 1e-5 there,
-    // 1e-6 elsewhere. On the empty chair the loop amplifies the solvers' round-off differences
-    // further: see `the_baseline_solvers_agree_tick_by_tick`
+    // 1e-6 elsewhere. With the sixth session's yaw loop (gains 1.0 / 1.0, β held below
+    // 0.1 m/s, yaw anti-windup: three more switches, a livelier loop) measured 1.3e-5 / 4.9e-5 /
+    // 5.9e-13 / 5.0e-8 (top speed, all but one figure), hence 1e-4 / 1e-4 / 1e-6 / 1e-5 — and
+    // the top-speed run's RMS yaw error (2.8e-3 rad/s) differs by 2.4e-2 relative (7e-5 rad/s):
+    // 5e-2 for that one figure. On the empty chair the loop amplifies the solvers' round-off
+    // differences further: see `the_baseline_solvers_agree_tick_by_tick`
     for (sc, rel) in [
-        ("push_steps_occupied", 1e-6),
-        ("push_body_disturbance", 1e-6),
+        ("push_steps_occupied", 1e-4),
+        ("push_body_disturbance", 1e-4),
         ("push_turn_in_place", 1e-6),
         ("push_loaded_top_speed", 1e-5),
     ] {
         let a = trajectory_figures(row(&report, sc, BASELINE_CLOSED_FORM));
         let b = trajectory_figures(row(&report, sc, BASELINE_CLARABEL));
         assert_eq!(a.len(), b.len());
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|((n, x), (_, y))| ((x - y).abs() / x.abs().max(y.abs()).max(1e-300), *n))
+            .fold((0.0, ""), |m, v| if v.0 > m.0 { v } else { m });
+        println!(
+            "{sc}: closed form vs Clarabel, worst relative difference {:.1e} ({})",
+            worst.0, worst.1
+        );
         for ((name, x), (_, y)) in a.iter().zip(&b) {
+            let rel = if sc == "push_loaded_top_speed" && *name == "rms_yaw_error_rad_s" {
+                5e-2
+            } else {
+                rel
+            };
             assert!(
                 (x - y).abs() <= rel * x.abs().max(y.abs()) + 1e-12,
                 "{sc}: {name} closed form {x} vs Clarabel {y}"

@@ -173,16 +173,37 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
 /// their targets (baseline seed 1). What is left of the force is mostly a shoulder joint (j2)
 /// pulled onto its −2° stop by the chair (docs/impedance.md).
 /// Known failing, hence ignored. (Seeds 3 and 6, and the MPC's 3 and 4, left
-/// this list with the singularity-robust task inertia: `regression_singular_arm_…` below.)
+/// this list with the singularity-robust task inertia: `regression_singular_arm_…` below;
+/// baseline 4 and constrained 2 and 4 with the sixth session's yaw loop:
+/// `regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4` below.)
 #[test]
 #[ignore = "known violations of achieved limits found by the suite, not fixed yet"]
 fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
+    check_achieved(&[
+        (Variant::ALL[0], &[1_u64, 2][..]),
+        (Variant::ALL[1], &[1_u64][..]),
+    ]);
+}
+
+/// What broke: CI seeds 2 (130.2 kg payload) and 4 (109.5 kg, friction ×0.34) broke achieved
+/// arm and workspace limits (baseline seed 4, constrained seeds 2 and 4; in the ignored list
+/// above since the fourth session). With the sixth session's yaw loop every achieved limit
+/// holds: baseline seed 4 arm force 0.83× the limit and hand displacement 0.97× the margin,
+/// constrained seed 2 1.15× (tolerance 1.25×) / 0.72×, seed 4 0.72× / 0.92×.
+#[test]
+fn regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4() {
+    check_achieved(&[
+        (Variant::ALL[0], &[4_u64][..]),
+        (Variant::ALL[1], &[2_u64, 4][..]),
+    ]);
+}
+
+/// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
+/// while any breaks an achieved limit.
+fn check_achieved(cases: &[(Variant, &[u64])]) {
     let template = template();
     let mut failed = Vec::new();
-    for (v, seeds) in [
-        (Variant::ALL[0], &[1_u64, 2, 4][..]),
-        (Variant::ALL[1], &[1_u64, 2, 4][..]),
-    ] {
+    for &(v, seeds) in cases {
         for &seed in seeds {
             let case = draw(&template, v, seed, false).expect("case");
             let r = run(&case, Tolerances::default()).expect("run");
@@ -305,10 +326,10 @@ fn regression_perturbed_falls_left_with_the_lean_damping() {
 
 /// The fall left in the 1000-seed suite with the hand targets carried with the lean (fifth
 /// session): baseline seed 873 unperturbed (it had stopped falling with the IMU dead reckoning
-/// and the arm task-inertia cap; the constrained formulation and the MPC: none). Known failing,
-/// hence ignored; `-- --ignored --nocapture` prints what it drew.
+/// and the arm task-inertia cap; the constrained formulation and the MPC: none). Stands since
+/// the sixth session's yaw loop (orbit feed-forward on the measured yaw rate, β held below
+/// 0.1 m/s, yaw conditional integration, yaw gains 1.0 / 1.0): body lean 6.8°.
 #[test]
-#[ignore = "known fall found by the suite, not fixed yet"]
 fn regression_fall_left_with_the_lean_carried_targets() {
     rerun_known_falls(&[(Variant::BOTH[0], &[873_u64][..])], false);
 }

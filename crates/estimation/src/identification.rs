@@ -48,7 +48,24 @@ pub struct IdentificationConfig {
     /// Typical 0.03–0.2; `inf` disables the gate. Default 0.05 (0.1 until the command was
     /// jerk-limited: the slower ramp let the EKF pass 10 % while 40 % off, docs/estimation.md §2).
     pub publish_mass_relative_std: f64,
+    /// Feed the estimator the handle wrench of the tick the tracker sample describes: the
+    /// tracker reports a pose and speeds `t − stamp` old (the simulator's 10 ms latency, a
+    /// camera's on the robot), while the joint-torque wrench is current, so without this the
+    /// EKF relates the force of now to the speed of a tick ago — during a 3.4 m/s² transient
+    /// a 0.034 m/s mismatch against a 5 mm/s speed noise. The wrench is buffered in {O} for up
+    /// to [`WRENCH_DELAY_CAPACITY`] ticks and rotated into {W} with the sample's own heading.
+    /// Default true (no effect when the samples carry the current time).
+    #[serde(default = "yes")]
+    pub align_wrench_to_tracker: bool,
 }
+
+fn yes() -> bool {
+    true
+}
+
+/// Ticks of handle-force history kept for [`IdentificationConfig::align_wrench_to_tracker`]
+/// (an older tracker sample uses the oldest).
+pub const WRENCH_DELAY_CAPACITY: usize = 8;
 
 impl Default for IdentificationConfig {
     fn default() -> Self {
@@ -58,6 +75,7 @@ impl Default for IdentificationConfig {
             ekf: WheelchairEkfConfig::default(),
             rls: WheelchairRlsConfig::default(),
             publish_mass_relative_std: 0.05,
+            align_wrench_to_tracker: true,
         }
     }
 }
@@ -108,6 +126,10 @@ pub struct ChairIdentification {
     ball_radius_m: f64,
     last_stamp_s: f64,
     last: IdentificationOutput,
+    /// Filtered hand forces in {O} [left, right] of the last ticks, newest at `history_head`.
+    history: [[[f64; 3]; 2]; WRENCH_DELAY_CAPACITY],
+    history_head: usize,
+    history_len: usize,
 }
 
 impl ChairIdentification {
@@ -139,6 +161,9 @@ impl ChairIdentification {
             chair: chair.clone(),
             ball_radius_m: robot.ball.radius_m,
             last_stamp_s: f64::NEG_INFINITY,
+            history: [[[0.0; 3]; 2]; WRENCH_DELAY_CAPACITY],
+            history_head: 0,
+            history_len: 0,
             last: IdentificationOutput {
                 wrench_w: [0.0; 2],
                 estimate: InertialParameters::from_vector(&Vector5::from(initial)),
@@ -175,12 +200,33 @@ impl ChairIdentification {
     /// tracked chair's frame), the estimator, the gate.
     pub fn tick(&mut self, frame: &SensorFrame, dt_s: f64) -> IdentificationOutput {
         let (sn, cs) = frame.chair.value.heading_rad.sin_cos();
+        // this tick's filtered hand forces enter the history; the estimator gets the tick the
+        // tracker sample describes (its age in pushing ticks), or this one
+        self.history_head = (self.history_head + 1) % WRENCH_DELAY_CAPACITY;
+        self.history[self.history_head] = [
+            self.wrench[0].last_output().force_filtered_o_n,
+            self.wrench[1].last_output().force_filtered_o_n,
+        ];
+        self.history_len = (self.history_len + 1).min(WRENCH_DELAY_CAPACITY);
+        let age_s = frame.time_s - frame.chair.stamp_s;
+        let delay = if self.cfg.align_wrench_to_tracker
+            && age_s.is_finite()
+            && age_s > 0.0
+            && dt_s.is_finite()
+            && dt_s > 0.0
+        {
+            ((age_s / dt_s).round() as usize).min(self.history_len - 1)
+        } else {
+            0
+        };
+        let forces = self.history
+            [(self.history_head + WRENCH_DELAY_CAPACITY - delay) % WRENCH_DELAY_CAPACITY];
         // the force the robot applies on a handle is minus the force the handle applies on the
         // hand, rotated from {O} (world axes) into {W}
         let to_w = |f: [f64; 3]| Vector2::new(-(cs * f[0] + sn * f[1]), -(-sn * f[0] + cs * f[1]));
         let g = self.chair.generalized_wrench(&HandleWrench {
-            left_force_w_n: to_w(self.wrench[0].last_output().force_filtered_o_n),
-            right_force_w_n: to_w(self.wrench[1].last_output().force_filtered_o_n),
+            left_force_w_n: to_w(forces[0]),
+            right_force_w_n: to_w(forces[1]),
             moment_n_m: 0.0,
         });
         let fresh = frame.chair.valid && frame.chair.stamp_s > self.last_stamp_s;

@@ -111,6 +111,25 @@ fn the_robot_never_falls_in_the_papers_experiments() {
         let v = r.ours.expect("value");
         assert!((v - 0.45).abs() < 0.0225, "{}: {v}", r.formulation);
     }
+    // regression: the quasi-static formulations turned the 34.6 kg chair in place at only
+    // 0.221 of 0.3 rad/s, and overshot the occupied 0.18 rad/s step by 73–74 %; with the sixth
+    // session's yaw loop (orbit feed-forward on the measured yaw rate, β held below 0.1 m/s,
+    // yaw conditional integration, yaw gains 1.0 / 1.0; docs/pushing.md) 0.287 rad/s and 55 %
+    for r in rows.iter().filter(|r| r.formulation != "mpc") {
+        let v = r.ours;
+        if r.experiment.starts_with("34.6 kg: turning in place") && r.figure == "mean yaw rate" {
+            let w = v.expect("value");
+            assert!(w > 0.27, "{}: turning in place at {w} rad/s", r.formulation);
+        }
+        if r.experiment.starts_with("occupied: 0.18 rad/s step") && r.figure == "overshoot" {
+            let o = v.expect("value");
+            assert!(
+                o < 65.0,
+                "{}: occupied yaw step overshoot {o} %",
+                r.formulation
+            );
+        }
+    }
 }
 
 /// Regression: with EKF parameters the baseline made the robot fall (occupied steps, 34.6 kg

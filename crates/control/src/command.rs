@@ -89,6 +89,25 @@ pub struct ShapedCommand {
     pub status: CommandStatus,
 }
 
+impl ShapedCommand {
+    /// Whether the command is at rest: speed, yaw rate, their accelerations and their goals all
+    /// below 1e-4 (m/s, rad/s, m/s², rad/s²). The jerk-limited shaper reaches exactly zero, so
+    /// the threshold only absorbs rounding.
+    pub fn at_rest(&self) -> bool {
+        const EPS: f64 = 1e-4;
+        [
+            self.v_m_s,
+            self.omega_rad_s,
+            self.accel_m_s2,
+            self.yaw_accel_rad_s2,
+            self.goal_v_m_s,
+            self.goal_omega_rad_s,
+        ]
+        .iter()
+        .all(|x| x.abs() < EPS)
+    }
+}
+
 /// The shaper (pure; the clock comes in with the input).
 #[derive(Debug, Clone)]
 pub struct CommandShaper {

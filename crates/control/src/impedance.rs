@@ -406,6 +406,17 @@ impl ImpedanceController {
         let md_inv = rz
             * Matrix3::from_diagonal(&Vector3::from(self.cfg.inertia_kg).map(|v| 1.0 / v))
             * rz.transpose();
+        // J M⁻¹ Jᵀ not invertible (or a non-finite task force): gravity compensation only
+        let singular = || {
+            self.finish(
+                h,
+                status_or(status, ImpedanceStatus::Singular),
+                &x,
+                &x_dot,
+                &e,
+                &rz,
+            )
+        };
 
         if self.cfg.body_coupling == BodyCoupling::Free {
             let mut mbb = Matrix3::zeros();
@@ -430,26 +441,12 @@ impl ImpedanceController {
             }
         }
         let Some(chol) = m.cholesky() else {
-            return self.gravity_only(
-                h,
-                status_or(status, ImpedanceStatus::Singular),
-                &x,
-                &x_dot,
-                &e,
-                &rz,
-            );
+            return singular();
         };
         let m_inv_jt = chol.solve(&ja.transpose()); // 7×3
         let lambda_inv = ja * m_inv_jt + Matrix3::identity() * self.cfg.singularity_damping;
         let Some(lambda) = lambda_inv.try_inverse() else {
-            return self.gravity_only(
-                h,
-                status_or(status, ImpedanceStatus::Singular),
-                &x,
-                &x_dot,
-                &e,
-                &rz,
-            );
+            return singular();
         };
         // body acceleration feed-forward (q̈_b from the IMU): J_b q̈_b and M_ab q̈_b
         let mut jb_qdd_b = Vector3::zeros();
@@ -470,14 +467,7 @@ impl ImpedanceController {
         let lambda_task = clamp_inertia(&lambda_inv, self.cfg.max_task_inertia_kg);
         let f_raw = lambda_task * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
         if !f_raw.iter().all(|v| v.is_finite()) {
-            return self.gravity_only(
-                h,
-                status_or(status, ImpedanceStatus::Singular),
-                &x,
-                &x_dot,
-                &e,
-                &rz,
-            );
+            return singular();
         }
         // the grasp force limit, per horizontal axis of {T}
         let mut fh = rz.transpose() * f_raw;
@@ -505,18 +495,6 @@ impl ImpedanceController {
         out.task_force_h_n = [fh.x, fh.y, fh.z];
         out.force_limited = force_limited;
         out
-    }
-
-    fn gravity_only(
-        &self,
-        h: Vec7,
-        status: ImpedanceStatus,
-        x: &Vector3<f64>,
-        x_dot: &Vector3<f64>,
-        e: &Vector3<f64>,
-        rz: &Matrix3<f64>,
-    ) -> ImpedanceOutput {
-        self.finish(h, status, x, x_dot, e, rz)
     }
 
     fn finish(

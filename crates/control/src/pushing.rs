@@ -133,8 +133,9 @@ pub struct PushingControllerConfig {
     /// 0.05–0.2 when on. Default 0.
     #[serde(default)]
     pub orbit_feedforward_below_m_s: f64,
-    /// Conditional integration of the velocity integral per axis [forward, yaw] (quasi-static
-    /// formulations): an error is not integrated while the last tick's planned wrench fell
+    /// Conditional integration of the velocity integral per axis [forward, yaw] (shipped for the
+    /// quasi-static formulations; off for the MPC, whose integral is its disturbance estimate):
+    /// an error is not integrated while the last tick's planned wrench fell
     /// short of its demand by more than `anti_windup_shortfall` in the error's direction (a
     /// bound held the lean). On for yaw: turning the occupied chair in place from rest the
     /// lateral lean sat on its bound while the casters swivelled, the integral wound, and the
@@ -341,23 +342,6 @@ pub fn lead_limited(cmd: &ShapedCommand, chair: &ChairTracking, lead: [f64; 2]) 
         lead[1],
     );
     out
-}
-
-/// Whether the shaped command is at rest: speed, yaw rate, their accelerations and their goals
-/// all below 1e-4 (m/s, rad/s, m/s², rad/s²). The jerk-limited shaper reaches exactly zero, so
-/// the threshold only absorbs rounding.
-pub fn command_at_rest(cmd: &ShapedCommand) -> bool {
-    const EPS: f64 = 1e-4;
-    [
-        cmd.v_m_s,
-        cmd.omega_rad_s,
-        cmd.accel_m_s2,
-        cmd.yaw_accel_rad_s2,
-        cmd.goal_v_m_s,
-        cmd.goal_omega_rad_s,
-    ]
-    .iter()
-    .all(|x| x.abs() < EPS)
 }
 
 /// Why the output is what it is.
@@ -667,8 +651,7 @@ impl PushingController {
                 // short of its demand because a bound held the lean, an error pushing further
                 // the same way is not integrated
                 let (d, p) = (self.out.demand[j], self.out.planned_wrench[j]);
-                let short = !predictive
-                    && self.cfg.anti_windup[j]
+                let short = self.cfg.anti_windup[j]
                     && d * err[j] > 0.0
                     && p.abs() < d.abs() - self.cfg.anti_windup_shortfall[j];
                 let e = if short { 0.0 } else { err[j] };
@@ -715,10 +698,9 @@ impl PushingController {
                 ideal_beta_rad: self.steering.beta_rad(),
                 clamped: false,
             }
-        } else if command_at_rest(&cmd) || cmd.v_m_s.abs() < self.cfg.steering.hold_below_m_s {
-            self.steering.follow(self.steering.beta_rad(), dt)
         } else {
-            self.steering.step(demand, g.handle_offset_m, dt)
+            self.steering
+                .step_commanded(demand, g.handle_offset_m, &cmd, dt)
         };
         pin.beta_rad = steer.beta_rad;
         let solver: &mut dyn QpSolver = match &mut self.solver {

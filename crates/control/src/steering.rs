@@ -17,6 +17,7 @@
 //! End-effector targets in the target frame {T} (commanded robot heading, origin at the ball
 //! centre): `r_{L,R} = (D, 0) + R(−β) (−d, ±l_h/2)` at height `h_handle − r_ball`.
 
+use crate::command::ShapedCommand;
 use attendant_model::FieldError;
 use attendant_model::validate::positive;
 use serde::{Deserialize, Serialize};
@@ -141,6 +142,23 @@ impl Steering {
             self.beta_rad
         };
         self.follow(ideal, dt_s)
+    }
+
+    /// One tick of the steering law under the tracked command: β is held while the command is
+    /// at rest or its speed is below `hold_below_m_s` (no forward force to steer with), and
+    /// follows [`Self::step`] otherwise.
+    pub fn step_commanded(
+        &mut self,
+        demand: [f64; 2],
+        handle_offset_m: f64,
+        command: &ShapedCommand,
+        dt_s: f64,
+    ) -> SteeringOutput {
+        if command.at_rest() || command.v_m_s.abs() < self.cfg.hold_below_m_s {
+            self.follow(self.beta_rad, dt_s)
+        } else {
+            self.step(demand, handle_offset_m, dt_s)
+        }
     }
 
     /// The steering angle now, rad.

@@ -154,6 +154,11 @@ pub struct PushingControllerConfig {
     /// the robot with 93–148 kg payloads (docs/constraint-suite.md). Typical 0.1–0.3 m/s,
     /// 0.15–0.4 rad/s; a large value (e.g. 10) turns it off.
     pub command_lead_limit: [f64; 2],
+    /// The balancer's forward ball-velocity reference is the tracked chair's speed plus the
+    /// command's lead over it clamped to ± `p / m` (m the chair mass the controller uses), N·s:
+    /// the chair momentum by which the robot may lead it. Default 1e6 (the command itself).
+    #[serde(default = "default_ball_velocity_lead")]
+    pub ball_velocity_lead_n_s: f64,
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
     /// When the optimizer fails, the lean decays toward zero at this rate, rad/s (never faster
@@ -210,6 +215,7 @@ impl PushingControllerConfig {
                 self.command_lead_limit[k],
             )?;
         }
+        non_negative("ball_velocity_lead_n_s", self.ball_velocity_lead_n_s)?;
         positive("tracker_timeout_s", self.tracker_timeout_s)?;
         positive("fallback_lean_decay_rad_s", self.fallback_lean_decay_rad_s)?;
         self.osqp
@@ -235,6 +241,10 @@ impl PushingControllerConfig {
             (None, _) => Ok(()),
         }
     }
+}
+
+fn default_ball_velocity_lead() -> f64 {
+    1e6
 }
 
 /// The robot's numbers the controller needs.
@@ -805,7 +815,10 @@ impl PushingController {
             balance: BalanceCommand {
                 com_lean_rad: self.lean_rad,
                 ball_velocity_m_s: [
-                    cmd.v_m_s,
+                    {
+                        let lead = self.cfg.ball_velocity_lead_n_s / self.params.mass_kg;
+                        chair.forward_m_s + (cmd.v_m_s - chair.forward_m_s).clamp(-lead, lead)
+                    },
                     self.orbit_velocity_m_s(&cmd, chair.yaw_rate_rad_s),
                 ],
                 yaw_rad: heading,

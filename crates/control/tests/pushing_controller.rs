@@ -351,14 +351,23 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
     orbit.orbit_feedforward_below_m_s = -0.1;
     let e = orbit.validate().expect_err("negative fade speed");
     assert!(e.to_string().contains("orbit_feedforward_below_m_s"), "{e}");
-    // a config without the key loads with the feed-forward off
+    let mut lead = good;
+    lead.ball_velocity_lead_n_s = f64::NAN;
+    let e = lead.validate().expect_err("NaN momentum lead");
+    assert!(e.to_string().contains("ball_velocity_lead_n_s"), "{e}");
+    // a config without the keys loads with the feed-forward off and the command as the
+    // balancer's velocity reference
     let old = text
         .lines()
-        .filter(|l| !l.starts_with("orbit_feedforward_below_m_s"))
+        .filter(|l| {
+            !l.starts_with("orbit_feedforward_below_m_s")
+                && !l.starts_with("ball_velocity_lead_n_s")
+        })
         .collect::<Vec<_>>()
         .join("\n");
     let old: PushingControllerConfig = toml::from_str(&old).expect("parse without the key");
     assert_eq!(old.orbit_feedforward_below_m_s, 0.0);
+    assert_eq!(old.ball_velocity_lead_n_s, 1e6);
     // an unknown key is refused
     let typo = text.replace("horizon_steps", "horizon_stepz");
     assert!(toml::from_str::<PushingControllerConfig>(&typo).is_err());
@@ -409,6 +418,73 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
             );
             assert_eq!(o.balance.ball_velocity_m_s[0], v);
         }
+    }
+}
+
+/// The balancer's forward ball-velocity reference is the chair's speed plus the command's lead
+/// over it, capped at `ball_velocity_lead_n_s / m` (m the chair mass the controller uses): a
+/// heavy chair caps how far the robot's velocity term drives it ahead of (or behind) the chair
+/// it holds. Without the cap (the key absent) the reference is the command itself. In the
+/// constraint suite the uncapped reference leaned a robot pulling a 160 kg chair backwards 1.3°
+/// beyond its lean command while its ball swung forward (non-minimum phase), and the arms took
+/// 150–160 N (docs/constraint-suite.md).
+#[test]
+fn the_balancers_velocity_reference_leads_the_chair_by_at_most_a_momentum() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let p = c.config().ball_velocity_lead_n_s;
+        assert_eq!(p, 9.0, "{f:?}: shipped value");
+        let mut cfg = *c.config();
+        let m = chair.parameters().mass_kg;
+        for (heavier, scale) in [(false, 1.0), (true, 2.0)] {
+            let mut c =
+                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                    .expect("controller");
+            let lead = p / (m * scale);
+            // (chair speed, command, expected reference); the command is first held within
+            // `command_lead_limit` (0.2 m/s) of the chair
+            for (k, (v_chair, v_cmd, expect)) in [
+                (0.0, 0.3, lead),
+                (0.25, 0.3, 0.3),
+                (0.3, 0.0, 0.3 - lead),
+                (-0.05, 0.1, -0.05 + lead),
+                (0.1, 0.1, 0.1),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let mut i = input(0.01 * (k + 1) as f64, v_chair, &chair);
+                if heavier {
+                    let q = chair.parameters();
+                    i.params.mass_kg = q.mass_kg * scale;
+                    i.params.first_moment_x_kg_m = q.first_moment_x_kg_m * scale;
+                    i.params.first_moment_y_kg_m = q.first_moment_y_kg_m * scale;
+                    i.params.yaw_inertia_axle_kg_m2 = q.yaw_inertia_axle_kg_m2 * scale;
+                }
+                i.command = ShapedCommand {
+                    v_m_s: v_cmd,
+                    ..Default::default()
+                };
+                let o = c.step(&i, 0.01);
+                let r = o.balance.ball_velocity_m_s[0];
+                assert!(
+                    (r - expect).abs() < 1e-12,
+                    "{f:?} ×{scale}: chair {v_chair}, command {v_cmd}: reference {r}, expected {expect}"
+                );
+            }
+        }
+        // the key absent: the command
+        cfg.ball_velocity_lead_n_s = 1e6;
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut i = input(0.01, 0.0, &chair);
+        i.command = ShapedCommand {
+            v_m_s: 0.3,
+            ..Default::default()
+        };
+        // held at 0.2 by the command lead limit, then passed through
+        assert!((c.step(&i, 0.01).balance.ball_velocity_m_s[0] - 0.2).abs() < 1e-12);
     }
 }
 

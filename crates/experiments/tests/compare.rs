@@ -159,12 +159,14 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     // 5.9e-13 / 5.0e-8 (top speed, all but one figure), hence 1e-4 / 1e-4 / 1e-6 / 1e-5 — and
     // the top-speed run's RMS yaw error (2.8e-3 rad/s) differs by 2.4e-2 relative (7e-5 rad/s):
     // 5e-2 for that one figure. On the empty chair the loop amplifies the solvers' round-off
-    // differences further: see `the_baseline_solvers_agree_tick_by_tick`
+    // differences further: see `the_baseline_solvers_agree_tick_by_tick`. The seventh
+    // session's velocity reference (the chair's speed plus a clamped lead: one more switch on
+    // the measured speed) moved the top-speed run's jerk RMS by 1.9e-5 relative: 1e-4 there.
     for (sc, rel) in [
         ("push_steps_occupied", 1e-4),
         ("push_body_disturbance", 1e-4),
         ("push_turn_in_place", 1e-6),
-        ("push_loaded_top_speed", 1e-5),
+        ("push_loaded_top_speed", 1e-4),
     ] {
         let a = trajectory_figures(row(&report, sc, BASELINE_CLOSED_FORM));
         let b = trajectory_figures(row(&report, sc, BASELINE_CLARABEL));

@@ -198,6 +198,22 @@ fn regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4() {
     ]);
 }
 
+/// What broke: the balancer's forward velocity reference was the shaped command, so while a
+/// heavy chair lagged the command (or the ball swung against it, the non-minimum-phase start
+/// of a lean) its velocity term leaned the robot beyond the pushing controller's lean and
+/// the arms took the difference: baseline seeds 59 and 75, constrained 33 and 82 (111–145 kg
+/// payloads) broke the achieved arm-force limit (1.50 / 1.35 / 1.68 / 1.76× the limit; tolerance
+/// 1.25×). With the reference leading
+/// the chair's speed by at most `ball_velocity_lead_n_s / m` = 9 N·s / m every achieved limit
+/// holds (1.01 / 1.02 / 0.89 / 0.91×; seventh session, docs/pushing.md).
+#[test]
+fn regression_velocity_reference_ran_ahead_of_heavy_chairs() {
+    check_achieved(&[
+        (Variant::ALL[0], &[59_u64, 75][..]),
+        (Variant::ALL[1], &[33_u64, 82][..]),
+    ]);
+}
+
 /// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
 /// while any breaks an achieved limit.
 fn check_achieved(cases: &[(Variant, &[u64])]) {

@@ -133,6 +133,13 @@ pub struct PushingControllerConfig {
     /// 0.05–0.2 when on. Default 0.
     #[serde(default)]
     pub orbit_feedforward_below_m_s: f64,
+    /// Two yaw velocity integrals, one learned while turning in place and one at speed,
+    /// blended by the orbit's fade `1 − |v|/v_b` (v_b = `orbit_feedforward_below_m_s`): each
+    /// regime misses a different yaw moment (at speed the model's `m p_x v ω` asks for more than
+    /// the chair needs; in place the casters' scrub for more than the model has), and one
+    /// integral learned at speed wound the in-place turn down (docs/pushing.md). Default off.
+    #[serde(default)]
+    pub yaw_integral_per_regime: bool,
     /// Conditional integration of the velocity integral per axis [forward, yaw] (shipped for the
     /// quasi-static formulations; off for the MPC, whose integral is its disturbance estimate):
     /// an error is not integrated while the last tick's planned wrench fell
@@ -417,6 +424,8 @@ pub struct PushingController {
     lean_rad: [f64; 2],
     params: InertialParameters,
     velocity_integral: [f64; 2],
+    /// The yaw integral learned while turning in place (`yaw_integral_per_regime`).
+    yaw_integral_in_place: f64,
     out: PushingControllerOutput,
     lean_observer: Option<LeanObserver>,
 }
@@ -568,6 +577,7 @@ impl PushingController {
             lean_rad: [0.0; 2],
             params: initial_params,
             velocity_integral: [0.0; 2],
+            yaw_integral_in_place: 0.0,
             out: PushingControllerOutput::default(),
             lean_observer,
         })
@@ -665,8 +675,21 @@ impl PushingController {
                     && d * err[j] > 0.0
                     && p.abs() < d.abs() - self.cfg.anti_windup_shortfall[j];
                 let e = if short { 0.0 } else { err[j] };
-                self.velocity_integral[j] = (self.velocity_integral[j] + e * dt).clamp(-lim, lim);
-                integral_term[j] = ki[j] * self.velocity_integral[j];
+                let vb = self.cfg.orbit_feedforward_below_m_s;
+                if j == 1 && self.cfg.yaw_integral_per_regime && vb > 0.0 {
+                    // the in-place share f of the error trains the in-place integral
+                    let f = 1.0 - (cmd.v_m_s.abs() / vb).min(1.0);
+                    self.yaw_integral_in_place =
+                        (self.yaw_integral_in_place + f * e * dt).clamp(-lim, lim);
+                    self.velocity_integral[j] =
+                        (self.velocity_integral[j] + (1.0 - f) * e * dt).clamp(-lim, lim);
+                    integral_term[j] = ki[j]
+                        * (f * self.yaw_integral_in_place + (1.0 - f) * self.velocity_integral[j]);
+                } else {
+                    self.velocity_integral[j] =
+                        (self.velocity_integral[j] + e * dt).clamp(-lim, lim);
+                    integral_term[j] = ki[j] * self.velocity_integral[j];
+                }
             }
         }
         let accel_des = [
@@ -816,8 +839,14 @@ impl PushingController {
                 com_lean_rad: self.lean_rad,
                 ball_velocity_m_s: [
                     {
+                        // within the lead: exactly the command
                         let lead = self.cfg.ball_velocity_lead_n_s / self.params.mass_kg;
-                        chair.forward_m_s + (cmd.v_m_s - chair.forward_m_s).clamp(-lead, lead)
+                        let ahead = cmd.v_m_s - chair.forward_m_s;
+                        if ahead.abs() <= lead {
+                            cmd.v_m_s
+                        } else {
+                            chair.forward_m_s + lead.copysign(ahead)
+                        }
                     },
                     self.orbit_velocity_m_s(&cmd, chair.yaw_rate_rad_s),
                 ],

@@ -421,6 +421,70 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
     }
 }
 
+/// `yaw_integral_per_regime`: a yaw error while turning in place trains only the in-place
+/// integral, so at speed the demand is what an untrained controller asks for, and back in place
+/// the learned part returns; with one integral (the switch off) it carries into the run at speed.
+/// In the 34.6 kg run the integral learned at speed held the turn in place at 0.287 of 0.3 rad/s
+/// (0.297 with the split; docs/pushing.md).
+#[test]
+fn the_yaw_error_trains_the_integral_of_its_regime() {
+    for f in [FormulationKind::Baseline, FormulationKind::Constrained] {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        assert!(c.config().yaw_integral_per_regime, "{f:?}: shipped on");
+        let build = |split: bool| {
+            let mut cfg = *c.config();
+            cfg.yaw_integral_per_regime = split;
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller")
+        };
+        let tick = |c: &mut PushingController, k: usize, v: f64, omega_cmd: f64, omega: f64| {
+            let mut i = input(0.01 * k as f64, v, &chair);
+            i.chair.value.yaw_rate_rad_s = omega;
+            i.command = ShapedCommand {
+                v_m_s: v,
+                omega_rad_s: omega_cmd,
+                ..Default::default()
+            };
+            c.step(&i, 0.01).demand[1]
+        };
+        let (mut split, mut single) = (build(true), build(false));
+        // 1 s turning in place 0.02 rad/s slower than commanded (the chair keeps up forward)
+        for k in 1..=100 {
+            tick(&mut split, k, 0.0, 0.3, 0.28);
+            tick(&mut single, k, 0.0, 0.3, 0.28);
+        }
+        // then at speed and in place without error, against untrained controllers
+        let (mut fresh_speed, mut fresh_place) = (build(true), build(true));
+        let at_speed = [
+            tick(&mut split, 101, 0.3, 0.3, 0.3),
+            tick(&mut single, 101, 0.3, 0.3, 0.3),
+            tick(&mut fresh_speed, 101, 0.3, 0.3, 0.3),
+        ];
+        assert!(
+            (at_speed[0] - at_speed[2]).abs() < 1e-12,
+            "{f:?}: at speed the split controller asks {} N·m, an untrained one {}",
+            at_speed[0],
+            at_speed[2]
+        );
+        assert!(
+            at_speed[1] - at_speed[2] > 0.02,
+            "{f:?}: one integral carries the in-place error to speed: {} vs {}",
+            at_speed[1],
+            at_speed[2]
+        );
+        let in_place = [
+            tick(&mut split, 102, 0.0, 0.3, 0.3),
+            tick(&mut fresh_place, 102, 0.0, 0.3, 0.3),
+        ];
+        assert!(
+            in_place[0] - in_place[1] > 0.02,
+            "{f:?}: back in place the learned moment returns: {} vs {}",
+            in_place[0],
+            in_place[1]
+        );
+    }
+}
+
 /// The balancer's forward ball-velocity reference is the chair's speed plus the command's lead
 /// over it, capped at `ball_velocity_lead_n_s / m` (m the chair mass the controller uses): a
 /// heavy chair caps how far the robot's velocity term drives it ahead of (or behind) the chair

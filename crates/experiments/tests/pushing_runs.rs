@@ -114,12 +114,25 @@ fn the_robot_never_falls_in_the_papers_experiments() {
     // regression: the quasi-static formulations turned the 34.6 kg chair in place at only
     // 0.221 of 0.3 rad/s, and overshot the occupied 0.18 rad/s step by 73–74 %; with the sixth
     // session's yaw loop (orbit feed-forward on the measured yaw rate, β held below 0.1 m/s,
-    // yaw conditional integration, yaw gains 1.0 / 1.0; docs/pushing.md) 0.287 rad/s and 55 %
+    // yaw conditional integration, yaw gains 1.0 / 1.0; docs/pushing.md) 0.287 rad/s and 55 %.
+    // Then the one yaw integral learned at speed (where the chair turned at 0.337 rad/s for the
+    // 0.3 commanded) held the turn in place below 0.29; with the seventh session's two
+    // integrals (in place / at speed) 0.319 and 0.297 rad/s
     for r in rows.iter().filter(|r| r.formulation != "mpc") {
         let v = r.ours;
         if r.experiment.starts_with("34.6 kg: turning in place") && r.figure == "mean yaw rate" {
             let w = v.expect("value");
-            assert!(w > 0.27, "{}: turning in place at {w} rad/s", r.formulation);
+            assert!(w > 0.29, "{}: turning in place at {w} rad/s", r.formulation);
+        }
+        if r.experiment
+            .starts_with("34.6 kg: 0.3 rad/s held at 0.45 m/s")
+        {
+            let w = v.expect("value");
+            assert!(
+                (w - 0.3).abs() < 0.025,
+                "{}: the 0.3 rad/s turn at 0.45 m/s at {w} rad/s",
+                r.formulation
+            );
         }
         if r.experiment.starts_with("occupied: 0.18 rad/s step") && r.figure == "overshoot" {
             let o = v.expect("value");

@@ -163,7 +163,13 @@ pub struct PushingControllerConfig {
     pub command_lead_limit: [f64; 2],
     /// The balancer's forward ball-velocity reference is the tracked chair's speed plus the
     /// command's lead over it clamped to ± `p / m` (m the chair mass the controller uses), N·s:
-    /// the chair momentum by which the robot may lead it. Default 1e6 (the command itself).
+    /// the chair momentum by which the robot may lead it; within the lead the reference is the
+    /// command exactly. With the command as reference a heavy chair's lag — or the ball's
+    /// non-minimum-phase swing against it — let the balancer's velocity term lean the robot
+    /// beyond the pushing lean, into the arms (150–163 N per arm pulling a 160 kg chair; 80 N
+    /// limit). Shipped 9 (0.11 m/s for the 79 kg chair, the command for chairs under 45 kg);
+    /// 6 slowed the identified runs' occupied step; typical 5–15. Default 1e6 (the command).
+    /// docs/pushing.md.
     #[serde(default = "default_ball_velocity_lead")]
     pub ball_velocity_lead_n_s: f64,
     /// A tracker sample older than this is stale, s.

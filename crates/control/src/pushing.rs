@@ -681,21 +681,21 @@ impl PushingController {
                     && d * err[j] > 0.0
                     && p.abs() < d.abs() - self.cfg.anti_windup_shortfall[j];
                 let e = if short { 0.0 } else { err[j] };
-                let vb = self.cfg.orbit_feedforward_below_m_s;
-                if j == 1 && self.cfg.yaw_integral_per_regime && vb > 0.0 {
-                    // the in-place share f of the error trains the in-place integral
-                    let f = 1.0 - (cmd.v_m_s.abs() / vb).min(1.0);
+                // the in-place share f of the yaw error trains the in-place integral (f = 0:
+                // one integral per axis)
+                let f = if j == 1 && self.cfg.yaw_integral_per_regime {
+                    self.in_place_share(&cmd)
+                } else {
+                    0.0
+                };
+                if f > 0.0 {
                     self.yaw_integral_in_place =
                         (self.yaw_integral_in_place + f * e * dt).clamp(-lim, lim);
-                    self.velocity_integral[j] =
-                        (self.velocity_integral[j] + (1.0 - f) * e * dt).clamp(-lim, lim);
-                    integral_term[j] = ki[j]
-                        * (f * self.yaw_integral_in_place + (1.0 - f) * self.velocity_integral[j]);
-                } else {
-                    self.velocity_integral[j] =
-                        (self.velocity_integral[j] + e * dt).clamp(-lim, lim);
-                    integral_term[j] = ki[j] * self.velocity_integral[j];
                 }
+                self.velocity_integral[j] =
+                    (self.velocity_integral[j] + (1.0 - f) * e * dt).clamp(-lim, lim);
+                integral_term[j] = ki[j]
+                    * (f * self.yaw_integral_in_place + (1.0 - f) * self.velocity_integral[j]);
             }
         }
         let accel_des = [
@@ -844,16 +844,7 @@ impl PushingController {
             balance: BalanceCommand {
                 com_lean_rad: self.lean_rad,
                 ball_velocity_m_s: [
-                    {
-                        // within the lead: exactly the command
-                        let lead = self.cfg.ball_velocity_lead_n_s / self.params.mass_kg;
-                        let ahead = cmd.v_m_s - chair.forward_m_s;
-                        if ahead.abs() <= lead {
-                            cmd.v_m_s
-                        } else {
-                            chair.forward_m_s + lead.copysign(ahead)
-                        }
-                    },
+                    self.forward_velocity_reference_m_s(&cmd, chair.forward_m_s),
                     self.orbit_velocity_m_s(&cmd, chair.yaw_rate_rad_s),
                 ],
                 yaw_rad: heading,
@@ -874,12 +865,34 @@ impl PushingController {
         self.out
     }
 
+    /// The balancer's forward ball-velocity reference: the command while it leads the chair by
+    /// at most `ball_velocity_lead_n_s / m̂`, else the chair's speed plus that lead, m/s.
+    fn forward_velocity_reference_m_s(&self, cmd: &ShapedCommand, chair_m_s: f64) -> f64 {
+        let lead = self.cfg.ball_velocity_lead_n_s / self.params.mass_kg;
+        let ahead = cmd.v_m_s - chair_m_s;
+        if ahead.abs() <= lead {
+            cmd.v_m_s
+        } else {
+            chair_m_s + lead.copysign(ahead)
+        }
+    }
+
+    /// How much of the command counts as turning in place: `1 − min(|v|/v_b, 1)` with
+    /// v_b = `orbit_feedforward_below_m_s` (0 when that is off).
+    fn in_place_share(&self, cmd: &ShapedCommand) -> f64 {
+        let vb = self.cfg.orbit_feedforward_below_m_s;
+        if vb > 0.0 {
+            1.0 - (cmd.v_m_s.abs() / vb).min(1.0)
+        } else {
+            0.0
+        }
+    }
+
     /// The lateral ball velocity of the robot orbiting the rear-axle midpoint while turning at
     /// low forward speed (`orbit_feedforward_below_m_s`), {H}, m/s.
     fn orbit_velocity_m_s(&self, cmd: &ShapedCommand, measured: f64) -> f64 {
-        let vb = self.cfg.orbit_feedforward_below_m_s;
-        if vb > 0.0 {
-            let fade = 1.0 - (cmd.v_m_s.abs() / vb).min(1.0);
+        let fade = self.in_place_share(cmd);
+        if fade > 0.0 {
             let w = if measured * cmd.omega_rad_s > 0.0 {
                 measured
                     .abs()

@@ -19,7 +19,7 @@
 
 use crate::command::ShapedCommand;
 use attendant_model::FieldError;
-use attendant_model::validate::positive;
+use attendant_model::validate::{non_negative, positive};
 use serde::{Deserialize, Serialize};
 
 /// Steering parameters.
@@ -54,13 +54,8 @@ impl SteeringConfig {
         }
         positive("beta_rate_limit_rad_s", self.beta_rate_limit_rad_s)?;
         positive("min_demand_n", self.min_demand_n)?;
-        if !(self.hold_below_m_s.is_finite() && self.hold_below_m_s >= 0.0) {
-            return Err(FieldError::new(
-                "hold_below_m_s",
-                "must be finite and non-negative (0 holds β only at rest)",
-            ));
-        }
-        Ok(())
+        // 0 holds β only at rest
+        non_negative("hold_below_m_s", self.hold_below_m_s)
     }
 }
 

@@ -8,7 +8,7 @@ use attendant_control::pushing::{
     PushingStatus, RobotPushParams, SolverKind,
 };
 use attendant_interface::{ChairTracking, Sample};
-use attendant_model::wheelchair::{WheelchairConfig, WheelchairModel};
+use attendant_model::wheelchair::{InertialParameters, WheelchairConfig, WheelchairModel};
 
 fn root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -500,7 +500,7 @@ fn the_balancers_velocity_reference_leads_the_chair_by_at_most_a_momentum() {
         assert_eq!(p, 9.0, "{f:?}: shipped value");
         let mut cfg = *c.config();
         let m = chair.parameters().mass_kg;
-        for (heavier, scale) in [(false, 1.0), (true, 2.0)] {
+        for scale in [1.0, 2.0] {
             let mut c =
                 PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
                     .expect("controller");
@@ -518,13 +518,9 @@ fn the_balancers_velocity_reference_leads_the_chair_by_at_most_a_momentum() {
             .enumerate()
             {
                 let mut i = input(0.01 * (k + 1) as f64, v_chair, &chair);
-                if heavier {
-                    let q = chair.parameters();
-                    i.params.mass_kg = q.mass_kg * scale;
-                    i.params.first_moment_x_kg_m = q.first_moment_x_kg_m * scale;
-                    i.params.first_moment_y_kg_m = q.first_moment_y_kg_m * scale;
-                    i.params.yaw_inertia_axle_kg_m2 = q.yaw_inertia_axle_kg_m2 * scale;
-                }
+                // the same chair `scale` times heavier (every entry of φ scales with the mass)
+                i.params =
+                    InertialParameters::from_vector(&(chair.parameters().to_vector() * scale));
                 i.command = ShapedCommand {
                     v_m_s: v_cmd,
                     ..Default::default()

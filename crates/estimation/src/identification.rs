@@ -183,6 +183,14 @@ impl ChairIdentification {
         &self.last
     }
 
+    /// The EKF's last output (None when the RLS runs): its status, covariance, innovation.
+    pub fn ekf_output(&self) -> Option<&crate::ekf::EkfOutput> {
+        match &self.estimator {
+            Estimator::Ekf(e) => Some(e.last_output()),
+            Estimator::Rls(_) => None,
+        }
+    }
+
     /// The wrench estimators [left, right].
     pub fn wrench_estimators(&self) -> &[WrenchEstimator; 2] {
         &self.wrench

@@ -200,6 +200,13 @@ impl Runner {
                                     enabled: true,
                                     ..Default::default()
                                 },
+                                // with the Coulomb term carrying the rolling resistance, μ is
+                                // the bearings' alone (of order 10⁻³ s/m, truth 0.004): 1σ 0.01
+                                // instead of 1 kept σ from absorbing the rolling resistance
+                                // while cruising and handing it back at the next speed change
+                                // (occupied, 13 seeds: mean steady mass error 1.39 / 2.52 /
+                                // 3.07 → 0.99 / 1.43 / 1.33 kg; docs/estimation.md §2)
+                                initial_parameter_std: [60.0, 15.0, 15.0, 30.0, 0.01],
                                 ..Default::default()
                             },
                             // the RLS runs the paper's model: it is the comparison
@@ -315,6 +322,13 @@ impl Runner {
         self.identification
             .as_ref()
             .map(|id| id.last_output().wrench_w)
+    }
+
+    /// The online identification pipeline (None without identification).
+    pub fn identification(
+        &self,
+    ) -> Option<&attendant_estimation::identification::ChairIdentification> {
+        self.identification.as_ref()
     }
 
     /// Whether the parameters are identified online (EKF or RLS).

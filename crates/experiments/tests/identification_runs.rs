@@ -184,7 +184,8 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
 /// 2.9 / 4.5 / 2.8 kg over these 7, no fall; with the publication gate as well
 /// (`IdentificationConfig::publish_mass_relative_std`) 3.3 / 4.3 / 3.9 kg over these 7 (docs/estimation.md §2);
 /// with the arm task-inertia cap and the command lead limit 3.8 / 4.2 / 1.8 kg (a lead of
-/// 0.15 m/s gave 4.2 / 5.6 / 2.2 kg).
+/// 0.15 m/s gave 4.2 / 5.6 / 2.2 kg); with the bearing coefficient's prior 1σ at 0.01 s/m
+/// (eighth session) 1.26 / 1.79 / 1.45 kg.
 /// The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
 fn check_occupied_mass_over_seeds(v: Variant) {
     let runs = occupied_mass_over_seeds(v);
@@ -248,4 +249,53 @@ fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation()
         peak < 0.4,
         "peak chair speed {peak} m/s for a 0.2 m/s command"
     );
+}
+
+/// Regression: the EKF's viscous bearing term took the empty chair's rolling resistance. With
+/// μ's prior 1σ at 1 s/m (1000× the paper's φ₀ value) the constant speed of the first step let
+/// σ carry it — 2.0–2.5 N·s/m for a true 0.12 and c_rr 0.001–0.004 for a true 0.010 at 9.5 and
+/// 19.5 s (constrained, seeds 1, 2, 21) — and each speed change then handed part of it to the
+/// mass. With the Coulomb term on, μ is the bearings' alone and its prior 1σ is 0.01 s/m: c_rr
+/// 0.0076–0.0103 and σ 0.002–0.003 N·s/m at the same instants (docs/estimation.md §2).
+#[test]
+fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let template =
+        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
+    let mut sc = pushing_scenario(
+        &template,
+        "identification",
+        "empty",
+        Variant::ALL[1],
+        vec![seg(1.0, 0.2, 0.0), seg(10.0, 0.2, 0.15)],
+        19.6,
+        ParameterSource::Ekf,
+    )
+    .expect("scenario");
+    sc.file.seed = 21;
+    let mut r = Runner::new(&sc).expect("runner");
+    let mut seen = Vec::new();
+    while r.step() {
+        let t = r.sim().state().time_s;
+        if seen.len() < 2 && t >= [9.5, 19.5][seen.len()] {
+            let e = r
+                .identification()
+                .and_then(|id| id.ekf_output())
+                .expect("the EKF identifies");
+            seen.push((
+                t,
+                e.rolling_resistance_coeff,
+                e.parameters.bearing_viscous_n_s_per_m,
+            ));
+        }
+    }
+    eprintln!("empty chair, constrained, seed 21: (t, c_rr, σ) {seen:?}");
+    assert_eq!(seen.len(), 2);
+    for (t, crr, sigma) in seen {
+        assert!(
+            (0.006..=0.014).contains(&crr),
+            "c_rr {crr} at {t:.2} s (truth 0.010)"
+        );
+        assert!(sigma < 0.5, "σ {sigma} N·s/m at {t:.2} s (truth 0.12)");
+    }
 }

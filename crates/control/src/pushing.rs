@@ -731,6 +731,11 @@ impl PushingController {
         let demand = demand_with_accel(&pin);
         // the quasi-static formulations take β from the steering law (Sec. IV-B); the MPC
         // chooses β itself and the steering only bounds it
+        let relative = input
+            .hands_t_m
+            .and_then(|h| chair_from_hands(&h, g.handle_offset_m));
+        self.steering
+            .set_measured(relative.map(|r| -r.heading_t_rad));
         let mut steer = if predictive {
             SteeringOutput {
                 beta_rad: self.steering.beta_rad(),
@@ -817,9 +822,6 @@ impl PushingController {
         // robot's x axis); the arms then turn the chair to β relative to the robot. Following
         // the tracked chair heading instead made a positive feedback: the robot's yaw swung the
         // hands about the ball centre and turned the chair further (found in simulation).
-        let relative = input
-            .hands_t_m
-            .and_then(|h| chair_from_hands(&h, g.handle_offset_m));
         let heading = match relative {
             Some(rel) if input.frame_yaw_rad.is_finite() => input.frame_yaw_rad + rel.bearing_rad,
             _ => chair.heading_rad + steer.beta_rad,

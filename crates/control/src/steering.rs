@@ -43,6 +43,17 @@ pub struct SteeringConfig {
     /// place from a turn at speed, β unwinding at 0.1 rad/s took 0.1 rad/s off the chair's yaw
     /// rate (docs/pushing.md, "steering at low speed"). Typical 0.05–0.15.
     pub hold_below_m_s: f64,
+    /// Largest lead of β over the chair's measured relative heading (−heading from the hands,
+    /// when the pushing controller has them), degrees: β moves no further from the measured
+    /// angle than this, follows (at its rate bound) a chair that unwinds ahead of it, and
+    /// neither chases nor leaves a chair that swung out beyond it (the targets' couple then
+    /// holds it back) — so the hands' targets never run ahead of a chair its casters hold.
+    /// The hands' x mismatch is then about l_h × the lead (Fig. 5). Chasing a chair that swung
+    /// out too let it swing past the ±35° limit (achieved β 40–45° in the constraint suite).
+    /// Shipped 1 (0.5 left the steady curve of Fig. 6 to the lateral lean); typical 0.5–2.
+    /// Absent = no limit.
+    #[serde(default)]
+    pub lead_limit_deg: Option<f64>,
 }
 
 impl SteeringConfig {
@@ -55,7 +66,11 @@ impl SteeringConfig {
         positive("beta_rate_limit_rad_s", self.beta_rate_limit_rad_s)?;
         positive("min_demand_n", self.min_demand_n)?;
         // 0 holds β only at rest
-        non_negative("hold_below_m_s", self.hold_below_m_s)
+        non_negative("hold_below_m_s", self.hold_below_m_s)?;
+        if let Some(l) = self.lead_limit_deg {
+            positive("lead_limit_deg", l)?;
+        }
+        Ok(())
     }
 }
 
@@ -100,6 +115,7 @@ pub fn ee_targets_t_m(
 pub struct Steering {
     cfg: SteeringConfig,
     beta_rad: f64,
+    measured_rad: Option<f64>,
 }
 
 /// Steering output.
@@ -117,7 +133,11 @@ impl Steering {
     /// Starts at β = 0.
     pub fn new(cfg: SteeringConfig) -> Result<Self, FieldError> {
         cfg.validate()?;
-        Ok(Self { cfg, beta_rad: 0.0 })
+        Ok(Self {
+            cfg,
+            beta_rad: 0.0,
+            measured_rad: None,
+        })
     }
 
     /// The limit, rad.
@@ -156,6 +176,12 @@ impl Steering {
         }
     }
 
+    /// The chair's measured β this tick (the negative of its heading in {T} from the hands),
+    /// rad; `None` (or non-finite) if unknown. Used by `lead_limit_deg`.
+    pub fn set_measured(&mut self, measured_rad: Option<f64>) {
+        self.measured_rad = measured_rad.filter(|m| m.is_finite());
+    }
+
     /// The steering angle now, rad.
     pub fn beta_rad(&self) -> f64 {
         self.beta_rad
@@ -170,7 +196,16 @@ impl Steering {
             self.beta_rad
         };
         let lim = self.limit_rad();
-        let target = ideal.clamp(-lim, lim);
+        let mut target = ideal.clamp(-lim, lim);
+        if let (Some(lead_deg), Some(m)) = (self.cfg.lead_limit_deg, self.measured_rad) {
+            // β goes no further from the chair than the lead; a chair that has swung out beyond
+            // β is not chased (the targets' couple holds it back), one that unwound ahead of β is
+            let lead = lead_deg.to_radians();
+            let gap = (self.beta_rad - m).abs();
+            let inside = m.abs() < self.beta_rad.abs() || m * self.beta_rad < 0.0;
+            let allowed = if inside { lead } else { lead.max(gap) };
+            target = target.clamp(m - allowed, m + allowed).clamp(-lim, lim);
+        }
         let dt = if dt_s.is_finite() && dt_s > 0.0 {
             dt_s
         } else {

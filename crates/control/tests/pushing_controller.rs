@@ -744,8 +744,10 @@ fn regression_beta_wound_to_its_clamp_at_a_standstill() {
     let (c, chair) = controller(FormulationKind::Baseline, SolverKind::ClosedForm);
     // the rest rule holds β whatever hold_below_m_s is; without it (a huge min_demand_n would
     // not do: it also stops steering) the same fixture is checked to wind β, through the
-    // steering law alone
-    let cfg = *c.config();
+    // steering law alone. The fixture's hands hold the chair straight, so the lead limit
+    // (β within `lead_limit_deg` of the chair) is off here: this is about the hold alone
+    let mut cfg = *c.config();
+    cfg.steering.lead_limit_deg = None;
     let mut ctl = PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
         .expect("controller");
     // a turn the chair lags behind: β moves, the integrals charge
@@ -802,7 +804,9 @@ fn regression_beta_wound_to_its_clamp_at_a_standstill() {
 #[test]
 fn beta_is_held_below_the_hold_speed_and_steers_above_it() {
     let (c, chair) = controller(FormulationKind::Baseline, SolverKind::ClosedForm);
-    let cfg = *c.config();
+    // the fixture's hands hold the chair straight: the lead limit off, the hold alone checked
+    let mut cfg = *c.config();
+    cfg.steering.lead_limit_deg = None;
     assert!(cfg.steering.hold_below_m_s > 0.0, "shipped on");
     for (v, held) in [(0.5 * cfg.steering.hold_below_m_s, true), (0.3, false)] {
         let mut ctl =

@@ -260,6 +260,7 @@ fn steering_angle_follows_the_geometry_and_agrees_with_the_paper_where_it_can() 
         beta_rate_limit_rad_s: 100.0,
         min_demand_n: 0.01,
         hold_below_m_s: 0.0,
+        lead_limit_deg: None,
     })
     .expect("s");
     let f = steady_state_demand(
@@ -294,6 +295,59 @@ fn steering_angle_follows_the_geometry_and_agrees_with_the_paper_where_it_can() 
     // garbage in: β held
     let held = s.step([f64::NAN, 1.0], g.handle_offset_m, 0.01);
     assert_eq!(held.beta_rad, out.beta_rad);
+}
+
+/// `lead_limit_deg`: β goes no further than the lead from the chair's measured angle; it
+/// follows a chair that unwinds ahead of it at the rate bound (never jumps); it neither chases
+/// nor leaves a chair that has swung out beyond it (the targets' couple holds it back); without
+/// a measurement only the rate bound and the clamp apply. Fig. 5: the hands' x mismatch is
+/// ≈ l_h × the lead.
+#[test]
+fn beta_never_leads_the_measured_chair_by_more_than_its_limit() {
+    let cfg = SteeringConfig {
+        beta_limit_deg: 35.0,
+        beta_rate_limit_rad_s: 0.1,
+        min_demand_n: 0.01,
+        hold_below_m_s: 0.0,
+        lead_limit_deg: Some(1.5),
+    };
+    let (lead, dt, deg) = (1.5f64.to_radians(), 0.01, 1f64.to_radians());
+    let run = |s: &mut Steering, chair: f64, wanted: f64, ticks: usize| {
+        for _ in 0..ticks {
+            s.set_measured(Some(chair));
+            s.follow(wanted, dt);
+        }
+        s.beta_rad()
+    };
+    // the steering wants 20°, the chair is held at 5°: β climbs to 6.5° and stays there
+    let mut s = Steering::new(cfg).expect("s");
+    let b = run(&mut s, 5.0 * deg, 20.0 * deg, 400);
+    assert!((b - (5.0 * deg + lead)).abs() < 1e-12, "{b}");
+    // the chair unwinds to 2°: β follows at the rate bound, not in one tick, to 3.5°
+    let one = run(&mut s, 2.0 * deg, 20.0 * deg, 1);
+    assert!((b - one - 0.1 * dt).abs() < 1e-12, "{b} → {one}");
+    let b = run(&mut s, 2.0 * deg, 20.0 * deg, 400);
+    assert!((b - (2.0 * deg + lead)).abs() < 1e-12, "{b}");
+    // the chair swings out to 15° while the steering wants 0: β is held where it is
+    let held = run(&mut s, 15.0 * deg, 0.0, 400);
+    assert!((held - b).abs() < 1e-12, "{b} → {held}");
+    // no (or a non-finite) measurement: only the rate bound and the ±35° clamp apply
+    let mut free = Steering::new(cfg).expect("s");
+    free.set_measured(Some(f64::NAN));
+    for _ in 0..400 {
+        free.follow(20.0 * deg, dt);
+    }
+    assert!((free.beta_rad() - 20.0 * deg).abs() < 1e-12);
+    // a non-positive lead is a configuration error
+    for bad in [0.0, -1.0, f64::NAN] {
+        assert!(
+            Steering::new(SteeringConfig {
+                lead_limit_deg: Some(bad),
+                ..cfg
+            })
+            .is_err()
+        );
+    }
 }
 
 #[test]

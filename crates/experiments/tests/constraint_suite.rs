@@ -180,9 +180,18 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
 #[ignore = "known violations of achieved limits found by the suite, not fixed yet"]
 fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
     check_achieved(&[
-        (Variant::ALL[0], &[1_u64, 2][..]),
+        (Variant::ALL[0], &[1_u64][..]),
         (Variant::ALL[1], &[1_u64][..]),
     ]);
+}
+
+/// What broke: CI seed 2 (130.2 kg payload) broke the baseline's achieved limits (in the
+/// ignored list above since the fourth session): arm force 1.79× the limit (tolerance 1.25×),
+/// hand displacement 0.81× the margin. With β kept within 1° of the
+/// chair's measured angle (`steering.lead_limit_deg`, eighth session): 1.07× and 0.65×.
+#[test]
+fn regression_beta_ran_ahead_of_a_heavy_chair_seed_2() {
+    check_achieved(&[(Variant::ALL[0], &[2_u64][..])]);
 }
 
 /// What broke: CI seeds 2 (130.2 kg payload) and 4 (109.5 kg, friction ×0.34) broke achieved

@@ -196,7 +196,8 @@ impl Steering {
             self.beta_rad
         };
         let lim = self.limit_rad();
-        let mut target = ideal.clamp(-lim, lim);
+        let limited = ideal.clamp(-lim, lim);
+        let mut target = limited;
         if let (Some(lead_deg), Some(m)) = (self.cfg.lead_limit_deg, self.measured_rad) {
             // β goes no further from the chair than the lead; a chair that has swung out beyond
             // β is not chased (the targets' couple holds it back), one that unwound ahead of β is
@@ -216,7 +217,7 @@ impl Steering {
         SteeringOutput {
             beta_rad: self.beta_rad,
             ideal_beta_rad: ideal,
-            clamped: target != ideal,
+            clamped: limited != ideal,
         }
     }
 }

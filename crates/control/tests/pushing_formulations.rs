@@ -323,6 +323,8 @@ fn beta_never_leads_the_measured_chair_by_more_than_its_limit() {
     let mut s = Steering::new(cfg).expect("s");
     let b = run(&mut s, 5.0 * deg, 20.0 * deg, 400);
     assert!((b - (5.0 * deg + lead)).abs() < 1e-12, "{b}");
+    // `clamped` reports the ±35° clamp only, not the lead
+    assert!(!s.follow(20.0 * deg, dt).clamped);
     // the chair unwinds to 2°: β follows at the rate bound, not in one tick, to 3.5°
     let one = run(&mut s, 2.0 * deg, 20.0 * deg, 1);
     assert!((b - one - 0.1 * dt).abs() < 1e-12, "{b} → {one}");

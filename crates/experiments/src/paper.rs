@@ -244,6 +244,19 @@ pub fn seg(from_s: f64, v_m_s: f64, omega_rad_s: f64) -> Segment {
     }
 }
 
+/// The Fig. 5 drive's command: `cycles` of 12 s from 1 s on — 0.3 m/s straight for 4 s, a turn at
+/// 0.25 m/s and ±0.2 rad/s (alternating) for 4 s, a stop for 4 s.
+pub fn two_minute_drive_segments(cycles: usize) -> Vec<Segment> {
+    let mut segs = Vec::with_capacity(3 * cycles);
+    for k in 0..cycles {
+        let t = 1.0 + 12.0 * k as f64;
+        segs.push(seg(t, 0.3, 0.0));
+        segs.push(seg(t + 4.0, 0.25, if k % 2 == 0 { 0.2 } else { -0.2 }));
+        segs.push(seg(t + 8.0, 0.0, 0.0));
+    }
+    segs
+}
+
 /// A run's name and its series.
 pub type NamedSeries = (String, Series);
 
@@ -431,13 +444,7 @@ pub fn run_all(
         // Fig. 5: hand displacement mismatch over a 2-minute drive
         let name = "two_minutes_loaded";
         progress(&format!("{name}_{}", v.name()));
-        let mut segs = Vec::new();
-        for k in 0..10 {
-            let t = 1.0 + 12.0 * k as f64;
-            segs.push(seg(t, 0.3, 0.0));
-            segs.push(seg(t + 4.0, 0.25, if k % 2 == 0 { 0.2 } else { -0.2 }));
-            segs.push(seg(t + 8.0, 0.0, 0.0));
-        }
+        let segs = two_minute_drive_segments(10);
         let sc = pushing_scenario(&template, name, "loaded", v, segs, 120.0, parameters)?;
         let (s, _) = record_logged(&sc, log_of(&sc.file.name).as_deref())?;
         let mx = s

@@ -206,7 +206,13 @@ impl Runner {
                                 // while cruising and handing it back at the next speed change
                                 // (occupied, 13 seeds: mean steady mass error 1.39 / 2.52 /
                                 // 3.07 → 0.99 / 1.43 / 1.33 kg; docs/estimation.md §2)
-                                initial_parameter_std: [60.0, 15.0, 15.0, 30.0, 0.01],
+                                initial_parameter_std: {
+                                    let mut std =
+                                        attendant_estimation::ekf::WheelchairEkfConfig::default()
+                                            .initial_parameter_std;
+                                    std[4] = 0.01;
+                                    std
+                                },
                                 ..Default::default()
                             },
                             // the RLS runs the paper's model: it is the comparison

@@ -221,12 +221,9 @@ fn regression_coulomb_resistance_was_read_as_mass_mpc() {
     check_occupied_mass_over_seeds(Variant::ALL[2]);
 }
 
-/// Regression: the controller used the EKF's estimate from the first tick; with seed 21 (the
-/// experiments' seed) the empty chair's m̂ rose from φ₀'s 60 kg to 85 kg as the first step
-/// began and the baseline drove the chair in a ±1.2 m/s oscillation for 4 s. The estimate now
-/// reaches the controller once its mass 1σ is below 10 % (`IdentificationConfig::publish_mass_relative_std`).
-#[test]
-fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation() {
+/// The empty chair with EKF parameters, the experiments' seed 21: a 0.2 m/s step at 1 s and a
+/// 0.15 rad/s turn from 10 s, for `duration_s`.
+fn empty_step_and_turn(v: Variant, duration_s: f64) -> Scenario {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
@@ -234,13 +231,23 @@ fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation()
         &template,
         "identification",
         "empty",
-        Variant::ALL[0],
+        v,
         vec![seg(1.0, 0.2, 0.0), seg(10.0, 0.2, 0.15)],
-        12.0,
+        duration_s,
         ParameterSource::Ekf,
     )
     .expect("scenario");
     sc.file.seed = 21;
+    sc
+}
+
+/// Regression: the controller used the EKF's estimate from the first tick; with seed 21 (the
+/// experiments' seed) the empty chair's m̂ rose from φ₀'s 60 kg to 85 kg as the first step
+/// began and the baseline drove the chair in a ±1.2 m/s oscillation for 4 s. The estimate now
+/// reaches the controller once its mass 1σ is below 10 % (`IdentificationConfig::publish_mass_relative_std`).
+#[test]
+fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation() {
+    let sc = empty_step_and_turn(Variant::ALL[0], 12.0);
     let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
     let peak = s.speed.iter().map(|x| x.1.abs()).fold(0.0, f64::max);
     let first_mass = s.mass.iter().find(|x| x.0 > 1.5).map(|x| x.1);
@@ -260,20 +267,7 @@ fn regression_unconverged_mass_estimate_drove_the_empty_chair_into_oscillation()
 /// 0.0076–0.0103 and σ 0.002–0.003 N·s/m at the same instants (docs/estimation.md §2).
 #[test]
 fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let template =
-        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
-    let mut sc = pushing_scenario(
-        &template,
-        "identification",
-        "empty",
-        Variant::ALL[1],
-        vec![seg(1.0, 0.2, 0.0), seg(10.0, 0.2, 0.15)],
-        19.6,
-        ParameterSource::Ekf,
-    )
-    .expect("scenario");
-    sc.file.seed = 21;
+    let sc = empty_step_and_turn(Variant::ALL[1], 19.6);
     let mut r = Runner::new(&sc).expect("runner");
     let mut seen = Vec::new();
     while r.step() {

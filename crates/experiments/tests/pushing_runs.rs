@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use attendant_experiments::command::Segment;
-use attendant_experiments::paper::{Variant, pushing_scenario, record};
+use attendant_experiments::paper::{Variant, pushing_scenario, record, two_minute_drive_segments};
 use attendant_experiments::scenario::{ParameterSource, Scenario};
 
 fn template() -> Scenario {
@@ -273,13 +273,8 @@ fn regression_a_switched_deceleration_pushed_the_chair_faster() {
 /// (0.5°: 1.2 cm, but it left the steady curve of Fig. 6 to the lateral lean).
 #[test]
 fn regression_hand_targets_ran_ahead_of_the_chair_after_a_turn() {
-    let mut segments = Vec::new();
-    for k in 0..2 {
-        let t = 1.0 + 12.0 * k as f64;
-        segments.push(seg(t, 0.3, 0.0));
-        segments.push(seg(t + 4.0, 0.25, if k % 2 == 0 { 0.2 } else { -0.2 }));
-        segments.push(seg(t + 8.0, 0.0, 0.0));
-    }
+    // the drive's first two cycles and its third start
+    let mut segments = two_minute_drive_segments(2);
     segments.push(seg(25.0, 0.3, 0.0));
     for v in Variant::BOTH {
         let sc = pushing_scenario(

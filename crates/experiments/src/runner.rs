@@ -146,96 +146,25 @@ impl Runner {
                     crate::scenario::ParameterSource::Truth => chair.parameters(),
                     _ => PAPER_PHI0,
                 };
-                identification = match sc.file.parameters {
-                    crate::scenario::ParameterSource::Ekf
-                    | crate::scenario::ParameterSource::Rls => {
-                        let ratio =
-                            (1.0 / (command_rate_hz * sc.sim.dt_s)).round().max(1.0) as usize;
-                        // the arms accelerate with the chair: without their inertia (joint
-                        // and ball-centre accelerations, 10 Hz differentiators) the torque
-                        // sensors read it as a handle force and the identified mass carries
-                        // ≈ 9 kg of arm (docs/estimation.md §1)
-                        let wcfg = attendant_estimation::wrench::WrenchEstimatorConfig {
-                            window_samples: ratio,
-                            acceleration_compensation: true,
-                            acceleration_cutoff_hz: 10.0,
-                            base_acceleration_compensation: true,
-                            base_acceleration_cutoff_hz: 10.0,
-                            ..Default::default()
-                        };
-                        // a wheelchair's CoM is between its wheels: tighter than the defaults
-                        let bounds = attendant_estimation::physical::PhysicalBounds {
-                            max_abs_com_x_m: 0.3,
-                            max_abs_com_y_m: 0.1,
-                            ..Default::default()
-                        };
-                        let err = |e: attendant_estimation::error::EstimationError| {
-                            ScenarioError::Invalid {
-                                path: sc.path.clone(),
-                                field: "parameters".into(),
-                                reason: e.to_string(),
-                            }
-                        };
+                // config/controller/identification.toml (the scenario loader completed it);
+                // the rear track again from the chair, which the caller may have replaced
+                identification = match sc.identification {
+                    Some(mut cfg) => {
                         let rear = chair.config().geometry.rear_track_m;
-                        let g = sc.robot.config.gravity_m_s2;
-                        let cfg = attendant_estimation::identification::IdentificationConfig {
-                            wrench: wcfg,
-                            estimator: if sc.file.parameters
-                                == crate::scenario::ParameterSource::Ekf
-                            {
-                                attendant_estimation::identification::ChairEstimatorKind::Ekf
-                            } else {
-                                attendant_estimation::identification::ChairEstimatorKind::Rls
-                            },
-                            ekf: attendant_estimation::ekf::WheelchairEkfConfig {
-                                rear_track_m: rear,
-                                gravity_m_s2: g,
-                                wrench_sampling:
-                                    attendant_estimation::chair::WrenchSampling::IntervalMean,
-                                bounds,
-                                // the chair's rolling resistance is mostly Coulomb: without the
-                                // term the occupied chair's mass came out 4.4–5.9 kg high (13
-                                // seeds) and one baseline run fell (docs/estimation.md §2)
-                                coulomb: attendant_estimation::ekf::CoulombConfig {
-                                    enabled: true,
-                                    ..Default::default()
-                                },
-                                // with the Coulomb term carrying the rolling resistance, μ is
-                                // the bearings' alone (of order 10⁻³ s/m, truth 0.004): 1σ 0.01
-                                // instead of 1 kept σ from absorbing the rolling resistance
-                                // while cruising and handing it back at the next speed change
-                                // (occupied, 13 seeds: mean steady mass error 1.39 / 2.52 /
-                                // 3.07 → 0.99 / 1.43 / 1.33 kg; docs/estimation.md §2)
-                                initial_parameter_std: {
-                                    let mut std =
-                                        attendant_estimation::ekf::WheelchairEkfConfig::default()
-                                            .initial_parameter_std;
-                                    std[4] = 0.01;
-                                    std
-                                },
-                                ..Default::default()
-                            },
-                            // the RLS runs the paper's model: it is the comparison
-                            rls: attendant_estimation::rls::WheelchairRlsConfig {
-                                rear_track_m: rear,
-                                gravity_m_s2: g,
-                                wrench_sampling:
-                                    attendant_estimation::chair::WrenchSampling::IntervalMean,
-                                bounds,
-                                ..Default::default()
-                            },
-                            // the EKF's estimate reaches the controller once its mass 1σ is
-                            // below 5 % (the default gate; docs/estimation.md §2)
-                            ..Default::default()
-                        };
+                        cfg.ekf.rear_track_m = rear;
+                        cfg.rls.rear_track_m = rear;
                         Some(
                             attendant_estimation::identification::ChairIdentification::new(
                                 cfg, &sc.robot, &posture, chair,
                             )
-                            .map_err(err)?,
+                            .map_err(|e| ScenarioError::Invalid {
+                                path: sc.path.clone(),
+                                field: "identification".into(),
+                                reason: e.to_string(),
+                            })?,
                         )
                     }
-                    _ => None,
+                    None => None,
                 };
                 let ctl = attendant_control::pushing::PushingController::new(
                     *cfg,

@@ -131,6 +131,91 @@ pub struct ScenarioFile {
     /// Where the pushing controller's wheelchair parameters come from.
     #[serde(default)]
     pub parameters: ParameterSource,
+    /// Online-identification config TOML, read when `parameters` is `ekf` or `rls` (absent:
+    /// [`DEFAULT_IDENTIFICATION`]).
+    #[serde(default)]
+    pub identification: Option<String>,
+}
+
+/// The identification config a scenario with `parameters = "ekf"` or `"rls"` reads unless it
+/// names another.
+pub const DEFAULT_IDENTIFICATION: &str = "config/controller/identification.toml";
+
+/// Keys an identification file must not set: the scenario, the wheelchair and the robot files
+/// own them (a second copy could disagree), as `(table, key, owner)`.
+const IDENTIFICATION_OWNED_KEYS: [(&str, &str, &str); 5] = [
+    ("", "estimator", "the scenario's `parameters`"),
+    (
+        "ekf",
+        "rear_track_m",
+        "the wheelchair file's geometry.rear_track_m",
+    ),
+    ("ekf", "gravity_m_s2", "the robot file's gravity_m_s2"),
+    (
+        "rls",
+        "rear_track_m",
+        "the wheelchair file's geometry.rear_track_m",
+    ),
+    ("rls", "gravity_m_s2", "the robot file's gravity_m_s2"),
+];
+
+/// Parses an identification config (`path` only for messages) and completes it with the values
+/// other files own: the estimator `kind`, the chair's rear track and the robot's gravity.
+pub fn parse_identification(
+    text: &str,
+    path: &Path,
+    kind: attendant_estimation::identification::ChairEstimatorKind,
+    rear_track_m: f64,
+    gravity_m_s2: f64,
+) -> Result<attendant_estimation::identification::IdentificationConfig, ScenarioError> {
+    let parse = |message: String| ScenarioError::Parse {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+    for (section, key, owner) in IDENTIFICATION_OWNED_KEYS {
+        let present = if section.is_empty() {
+            table.contains_key(key)
+        } else {
+            table
+                .get(section)
+                .and_then(|v| v.as_table())
+                .is_some_and(|t| t.contains_key(key))
+        };
+        if present {
+            let field = if section.is_empty() {
+                key.to_string()
+            } else {
+                format!("{section}.{key}")
+            };
+            return Err(ScenarioError::Invalid {
+                path: path.to_path_buf(),
+                field,
+                reason: format!("is set by {owner}, not here"),
+            });
+        }
+    }
+    let kind_name = match kind {
+        attendant_estimation::identification::ChairEstimatorKind::Ekf => "ekf",
+        attendant_estimation::identification::ChairEstimatorKind::Rls => "rls",
+    };
+    table.insert("estimator".into(), toml::Value::String(kind_name.into()));
+    for section in ["ekf", "rls"] {
+        // a missing section is left missing: the parser names it
+        if let Some(t) = table.get_mut(section).and_then(|v| v.as_table_mut()) {
+            t.insert("rear_track_m".into(), toml::Value::Float(rear_track_m));
+            t.insert("gravity_m_s2".into(), toml::Value::Float(gravity_m_s2));
+        }
+    }
+    let cfg: attendant_estimation::identification::IdentificationConfig = table
+        .try_into()
+        .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+    cfg.validate().map_err(|e| ScenarioError::Invalid {
+        path: path.to_path_buf(),
+        field: e.field,
+        reason: e.reason,
+    })?;
+    Ok(cfg)
 }
 
 /// Source of the wheelchair parameters φ̂ the pushing controller uses.
@@ -193,6 +278,10 @@ pub struct Scenario {
     pub sim: SimConfig,
     /// Pushing controller config, if any.
     pub pushing: Option<attendant_control::pushing::PushingControllerConfig>,
+    /// Online-identification config when `file.parameters` is `ekf` or `rls`, completed with
+    /// the estimator kind, the loaded chair's rear track and the robot's gravity (the runner
+    /// takes the rear track again from [`Scenario::wheelchair`], which a caller may replace).
+    pub identification: Option<attendant_estimation::identification::IdentificationConfig>,
 }
 
 fn read(path: &Path) -> Result<String, ScenarioError> {
@@ -376,6 +465,45 @@ impl Scenario {
             }
             None => None,
         };
+        let kind = match file.parameters {
+            ParameterSource::Ekf => {
+                Some(attendant_estimation::identification::ChairEstimatorKind::Ekf)
+            }
+            ParameterSource::Rls => {
+                Some(attendant_estimation::identification::ChairEstimatorKind::Rls)
+            }
+            ParameterSource::Truth | ParameterSource::Initial => None,
+        };
+        let identification = match (kind, &wheelchair) {
+            (Some(kind), Some(chair)) => {
+                let ip = root.join(
+                    file.identification
+                        .as_deref()
+                        .unwrap_or(DEFAULT_IDENTIFICATION),
+                );
+                let text = read(&ip)?;
+                Some(parse_identification(
+                    &text,
+                    &ip,
+                    kind,
+                    chair.config().geometry.rear_track_m,
+                    robot.config.gravity_m_s2,
+                )?)
+            }
+            (Some(_), None) => {
+                return Err(invalid(
+                    "parameters",
+                    "online identification needs a wheelchair".into(),
+                ));
+            }
+            (None, _) => None,
+        };
+        if identification.is_none() && file.identification.is_some() {
+            return Err(invalid(
+                "identification",
+                "is read only with parameters = \"ekf\" or \"rls\"".into(),
+            ));
+        }
         Ok(Self {
             file,
             path: path.to_path_buf(),
@@ -385,6 +513,7 @@ impl Scenario {
             lowlevel,
             sim,
             pushing,
+            identification,
         })
     }
 }

@@ -114,3 +114,114 @@ fn a_malformed_recorded_stream_is_reported_with_its_line() {
     assert!(err.contains("line 3"), "{err}");
     assert!(attendant_experiments::command::parse_recorded("time,v\n", path).is_err());
 }
+
+fn shipped_identification() -> String {
+    std::fs::read_to_string(root().join(attendant_experiments::scenario::DEFAULT_IDENTIFICATION))
+        .expect("identification config")
+}
+
+fn identification_rejected(text: &str, needles: &[&str]) {
+    let msg = attendant_experiments::scenario::parse_identification(
+        text,
+        Path::new("identification.toml"),
+        attendant_estimation::identification::ChairEstimatorKind::Ekf,
+        0.56,
+        9.81,
+    )
+    .expect_err("must be rejected")
+    .to_string();
+    for n in needles {
+        assert!(msg.contains(n), "`{n}` not in: {msg}");
+    }
+}
+
+#[test]
+fn the_identification_config_takes_the_estimator_the_track_and_g_from_their_owners() {
+    let ekf = root().join("config/scenarios/push_steps_occupied_ekf.toml");
+    let sc = Scenario::load(&ekf).expect("scenario");
+    let cfg = sc
+        .identification
+        .expect("parameters = ekf reads the identification file");
+    let chair = sc.wheelchair.as_ref().expect("chair").config();
+    assert_eq!(
+        cfg.estimator,
+        attendant_estimation::identification::ChairEstimatorKind::Ekf
+    );
+    assert_eq!(cfg.ekf.rear_track_m, chair.geometry.rear_track_m);
+    assert_eq!(cfg.rls.rear_track_m, chair.geometry.rear_track_m);
+    assert_eq!(cfg.ekf.gravity_m_s2, sc.robot.config.gravity_m_s2);
+    assert_eq!(cfg.rls.gravity_m_s2, sc.robot.config.gravity_m_s2);
+    // the file's own values arrive (the Coulomb term and the narrow bearing prior of
+    // docs/estimation.md §2 are not the estimator's defaults)
+    let defaults = attendant_estimation::ekf::WheelchairEkfConfig::default();
+    assert!(cfg.ekf.coulomb.enabled && !defaults.coulomb.enabled);
+    assert_eq!(cfg.ekf.initial_parameter_std[4], 0.01);
+    assert_ne!(defaults.initial_parameter_std[4], 0.01);
+
+    let mut file = sc.file.clone();
+    file.parameters = attendant_experiments::scenario::ParameterSource::Rls;
+    let rls = Scenario::from_file(file, &ekf, &root()).expect("rls");
+    assert_eq!(
+        rls.identification.expect("rls").estimator,
+        attendant_estimation::identification::ChairEstimatorKind::Rls
+    );
+
+    // an oracle run reads no identification file, and naming one there is a mistake
+    let mut file = sc.file.clone();
+    file.parameters = attendant_experiments::scenario::ParameterSource::Truth;
+    file.identification = None;
+    let truth = Scenario::from_file(file.clone(), &ekf, &root()).expect("truth");
+    assert!(truth.identification.is_none());
+    file.identification = Some("config/controller/identification.toml".into());
+    let msg = Scenario::from_file(file, &ekf, &root())
+        .expect_err("identification without ekf/rls")
+        .to_string();
+    assert!(msg.contains("identification"), "{msg}");
+}
+
+#[test]
+fn identification_values_owned_by_other_files_are_refused() {
+    let text = shipped_identification();
+    identification_rejected(
+        &format!("estimator = \"rls\"\n{text}"),
+        &["identification.toml", "estimator", "parameters"],
+    );
+    identification_rejected(
+        &text.replace("[ekf]\n", "[ekf]\nrear_track_m = 0.6\n"),
+        &["ekf.rear_track_m", "wheelchair"],
+    );
+    identification_rejected(
+        &text.replace("[rls]\n", "[rls]\ngravity_m_s2 = 9.8\n"),
+        &["rls.gravity_m_s2", "robot"],
+    );
+}
+
+#[test]
+fn identification_unknown_and_impossible_values_are_named() {
+    let text = shipped_identification();
+    identification_rejected(
+        &text.replace(
+            "innovation_gate = 30.0",
+            "innovation_gate = 30.0\ninovation = 1",
+        ),
+        &["inovation"],
+    );
+    identification_rejected(
+        &text.replace("innovation_gate = 30.0", "innovation_gate = -1.0"),
+        &["innovation_gate"],
+    );
+    identification_rejected(
+        &text.replace("window_samples = 10", "window_samples = 0"),
+        &["window_samples"],
+    );
+    identification_rejected(
+        &text.replace(
+            "publish_mass_relative_std = 0.05",
+            "publish_mass_relative_std = nan",
+        ),
+        &["publish_mass_relative_std"],
+    );
+    // a missing table is named, not filled with defaults
+    let no_rls = &text[..text.find("[rls]").expect("rls table")];
+    identification_rejected(no_rls, &["rls"]);
+}

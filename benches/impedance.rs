@@ -39,9 +39,14 @@ fn impedance(c: &mut Criterion) {
                 ..Default::default()
             },
             posture_rad: grasp,
+            partner: None,
         };
         c.bench_function(&format!("impedance_step_one_arm_{name}"), |b| {
             b.iter(|| black_box(arm.step(black_box(&input), 1e-3)))
+        });
+        // what the relative impedance adds per arm and tick: the error it shares
+        c.bench_function(&format!("impedance_tracking_error_one_arm_{name}"), |b| {
+            b.iter(|| black_box(arm.tracking_error(black_box(&input))))
         });
     }
 }

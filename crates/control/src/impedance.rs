@@ -71,6 +71,17 @@ pub struct ImpedanceConfig {
     /// Compensate the body's (balancer-driven) angular acceleration: `F* −= Λ J_b q̈_b`,
     /// `τ += M_ab q̈_b` (exact for [`BodyCoupling::Held`]). See `docs/impedance.md`.
     pub body_acceleration_feedforward: bool,
+    /// K̄_r: a horizontal spring between the two hands' tracking errors, N/m (isotropic in the
+    /// horizontal plane, so independent of the frame): each arm adds `K̄_r (e − e_partner)` to
+    /// its `K̄_d e`. Both hands displaced alike (the push) feel K̄_d; displaced against each
+    /// other (a couple on a rigidly held object — the chair's yaw) they feel K̄_d + 2 K̄_r. The
+    /// relative (object-level) impedance of cooperative dual-arm control. Typical 0–1000;
+    /// default 0 (the arms independent, as in the paper).
+    #[serde(default)]
+    pub relative_stiffness_n_per_m: f64,
+    /// B̄_r: the matching damper on the hands' relative error rate, N·s/m. Default 0.
+    #[serde(default)]
+    pub relative_damping_n_s_per_m: f64,
 }
 
 impl ImpedanceConfig {
@@ -96,6 +107,14 @@ impl ImpedanceConfig {
             self.nullspace_damping_n_m_s_per_rad,
         )?;
         non_negative("singularity_damping", self.singularity_damping)?;
+        non_negative(
+            "relative_stiffness_n_per_m",
+            self.relative_stiffness_n_per_m,
+        )?;
+        non_negative(
+            "relative_damping_n_s_per_m",
+            self.relative_damping_n_s_per_m,
+        )?;
         positive("max_task_inertia_kg", self.max_task_inertia_kg)?;
         positive("horizontal_force_limit_n", self.horizontal_force_limit_n)
     }
@@ -165,6 +184,19 @@ pub struct ImpedanceInput {
     pub target: EeTarget,
     /// Null-space posture q_0, rad.
     pub posture_rad: [f64; ARM_JOINTS],
+    /// The other arm's tracking error this tick, for the relative impedance
+    /// ([`ImpedanceConfig::relative_stiffness_n_per_m`]); `None`: no coupling.
+    pub partner: Option<TrackingError>,
+}
+
+/// One arm's tracking error in {O} (world-aligned axes at the ball centre), from
+/// [`ImpedanceController::tracking_error`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrackingError {
+    /// e = x − x_d, m.
+    pub error_o_m: [f64; 3],
+    /// ė, m/s.
+    pub error_rate_o_m_s: [f64; 3],
 }
 
 /// Why the output is not a plain tracking output.
@@ -304,6 +336,44 @@ impl ImpedanceController {
         Some(rz.transpose() * lambda * rz)
     }
 
+    /// This tick's tracking error of `input` (forward kinematics and the Jacobian only), for
+    /// the partner arm's relative impedance; `None` if the input is invalid or not finite (the
+    /// partner then runs uncoupled).
+    pub fn tracking_error(&mut self, input: &ImpedanceInput) -> Option<TrackingError> {
+        if !(input.joints_valid && input_is_finite(input)) {
+            return None;
+        }
+        self.load(&input.body, &input.q_rad, &input.qd_rad_s);
+        self.chain
+            .model
+            .forward_kinematics(&mut self.chain.data, &self.chain.q)
+            .ok()?;
+        self.chain
+            .model
+            .frame_jacobian(&self.chain.data, self.chain.ee_frame, &mut self.chain.jac);
+        let mut x_dot = Vector3::zeros();
+        for r in 0..3 {
+            for c in 0..self.chain.model.nv() {
+                x_dot[r] += self.chain.jac[(r, c)] * self.chain.v[c];
+            }
+        }
+        let x = self
+            .chain
+            .model
+            .frame_pose(&self.chain.data, self.chain.ee_frame)
+            .translation
+            .vector;
+        let (xd, xd_dot, _) = target_in_o(&input.target);
+        let (e, e_dot) = (x - xd, x_dot - xd_dot);
+        if !(e.iter().chain(e_dot.iter()).all(|v| v.is_finite())) {
+            return None;
+        }
+        Some(TrackingError {
+            error_o_m: [e.x, e.y, e.z],
+            error_rate_o_m_s: [e_dot.x, e_dot.y, e_dot.z],
+        })
+    }
+
     fn load(&mut self, body: &BodyState, q: &[f64; ARM_JOINTS], qd: &[f64; ARM_JOINTS]) {
         self.chain.load(
             [body.yaw_rad, body.lean_x_rad, body.lean_y_rad],
@@ -387,16 +457,22 @@ impl ImpedanceController {
             Err(_) => Vector3::zeros(),
         };
 
-        // target in {O}: x_d^O = R_z x_d^H; its rates include the yaw motion of {H}
         let rz = yaw_rotation(inp.target.frame_yaw_rad);
-        let wz = Vector3::new(0.0, 0.0, inp.target.frame_yaw_rate_rad_s);
-        let xd = rz * Vector3::from(inp.target.position_h_m);
-        let xd_dot = rz * Vector3::from(inp.target.velocity_h_m_s) + wz.cross(&xd);
-        let xd_ddot = rz * Vector3::from(inp.target.acceleration_h_m_s2)
-            + 2.0 * wz.cross(&(rz * Vector3::from(inp.target.velocity_h_m_s)))
-            + wz.cross(&wz.cross(&xd));
+        let (xd, xd_dot, xd_ddot) = target_in_o(&inp.target);
         let e = x - xd;
         let e_dot = x_dot - xd_dot;
+        // relative impedance: the horizontal spring-damper between the hands' errors
+        let mut coupling = Vector3::zeros();
+        if let Some(p) = inp.partner {
+            let (kr, br) = (
+                self.cfg.relative_stiffness_n_per_m,
+                self.cfg.relative_damping_n_s_per_m,
+            );
+            for k in 0..2 {
+                coupling[k] =
+                    kr * (e[k] - p.error_o_m[k]) + br * (e_dot[k] - p.error_rate_o_m_s[k]);
+            }
+        }
         let kd = rz
             * Matrix3::from_diagonal(&Vector3::from(self.cfg.stiffness_n_per_m))
             * rz.transpose();
@@ -465,7 +541,8 @@ impl ImpedanceController {
         }
         // singularity-robust Λ for the task force (the projector below keeps the exact one)
         let lambda_task = clamp_inertia(&lambda_inv, self.cfg.max_task_inertia_kg);
-        let f_raw = lambda_task * (xd_ddot - md_inv * (bd * e_dot + kd * e) - jdot_qdot - jb_qdd_b);
+        let f_raw = lambda_task
+            * (xd_ddot - md_inv * (bd * e_dot + kd * e + coupling) - jdot_qdot - jb_qdd_b);
         if !f_raw.iter().all(|v| v.is_finite()) {
             return singular();
         }
@@ -541,6 +618,18 @@ fn clamp_inertia(lambda_inv: &Matrix3<f64>, max_kg: f64) -> Matrix3<f64> {
         out += v * v.transpose() / eig.eigenvalues[k].max(floor);
     }
     out
+}
+
+/// The target in {O}: `x_d^O = R_z x_d^H` and its rates, which include the yaw motion of {H}.
+fn target_in_o(t: &EeTarget) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let rz = yaw_rotation(t.frame_yaw_rad);
+    let wz = Vector3::new(0.0, 0.0, t.frame_yaw_rate_rad_s);
+    let xd = rz * Vector3::from(t.position_h_m);
+    let v = rz * Vector3::from(t.velocity_h_m_s);
+    let xd_dot = v + wz.cross(&xd);
+    let xd_ddot =
+        rz * Vector3::from(t.acceleration_h_m_s2) + 2.0 * wz.cross(&v) + wz.cross(&wz.cross(&xd));
+    (xd, xd_dot, xd_ddot)
 }
 
 fn status_or(current: ImpedanceStatus, new: ImpedanceStatus) -> ImpedanceStatus {

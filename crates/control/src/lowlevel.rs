@@ -238,22 +238,34 @@ impl LowLevel {
                 lean_y_rate_rad_s: imu.lean_y_rate_rad_s,
                 accel_rad_s2: if imu_ok { self.body_accel } else { [0.0; 3] },
             };
+            let inputs: [ImpedanceInput; 2] = std::array::from_fn(|s| ImpedanceInput {
+                q_rad: frame.arms.value.q_rad[s],
+                qd_rad_s: frame.arms.value.qd_rad_s[s],
+                joints_valid: arms_ok,
+                body,
+                target: crate::impedance::EeTarget {
+                    frame_yaw_rad: sp.balance.yaw_rad,
+                    frame_yaw_rate_rad_s: sp.balance.yaw_rate_rad_s,
+                    ..sp.ee[s]
+                },
+                posture_rad: sp.posture_rad[s],
+                partner: None,
+            });
+            // the relative impedance needs both hands' errors of this tick first
+            let coupled = self.cfg.impedance.relative_stiffness_n_per_m > 0.0
+                || self.cfg.impedance.relative_damping_n_s_per_m > 0.0;
+            let errors: [Option<crate::impedance::TrackingError>; 2] = if coupled {
+                std::array::from_fn(|s| self.arms[s].tracking_error(&inputs[s]))
+            } else {
+                [None; 2]
+            };
             for s in 0..2 {
-                let out = self.arms[s].step(
-                    &ImpedanceInput {
-                        q_rad: frame.arms.value.q_rad[s],
-                        qd_rad_s: frame.arms.value.qd_rad_s[s],
-                        joints_valid: arms_ok,
-                        body,
-                        target: crate::impedance::EeTarget {
-                            frame_yaw_rad: sp.balance.yaw_rad,
-                            frame_yaw_rate_rad_s: sp.balance.yaw_rate_rad_s,
-                            ..sp.ee[s]
-                        },
-                        posture_rad: sp.posture_rad[s],
-                    },
-                    dt,
-                );
+                let mut input = inputs[s];
+                // a hand without a valid error of its own couples to nothing either
+                if errors[s].is_some() {
+                    input.partner = errors[1 - s];
+                }
+                let out = self.arms[s].step(&input, dt);
                 self.command.joint_torque_n_m[s] = out.tau_n_m;
                 self.report.impedance[s] = out;
             }

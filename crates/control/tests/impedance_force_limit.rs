@@ -65,6 +65,7 @@ fn input(
             ..Default::default()
         },
         posture_rad: q,
+        partner: None,
     }
 }
 

@@ -41,6 +41,7 @@ fn input(c: &mut ImpedanceController, q: [f64; 7], offset: [f64; 3]) -> Impedanc
             ..Default::default()
         },
         posture_rad: q,
+        partner: None,
     }
 }
 

@@ -7,12 +7,21 @@ use attendant_interface::{ArmReadings, ImuReading, Sample, SensorFrame};
 use attendant_model::robot::RobotDescription;
 
 fn setup() -> (LowLevel, SensorFrame, LowLevelSetpoint) {
+    setup_relative(0.0)
+}
+
+/// With `relative_stiffness_n_per_m` (and a matching damper) set: the coupled arms first share
+/// their tracking errors, then step.
+fn setup_relative(kr: f64) -> (LowLevel, SensorFrame, LowLevelSetpoint) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let robot = RobotDescription::load(&root.join("config/robot/ballbot.toml")).expect("robot");
     let cfg: LowLevelConfig = toml::from_str(
         &std::fs::read_to_string(root.join("config/controller/lowlevel.toml")).expect("cfg"),
     )
     .expect("parse");
+    let mut cfg = cfg;
+    cfg.impedance.relative_stiffness_n_per_m = kr;
+    cfg.impedance.relative_damping_n_s_per_m = 0.1 * kr;
     let posture = [[0.06, 0.18, -0.37, 1.32, -0.04, 0.32, 0.11]; 2];
     let low = LowLevel::new(cfg, &robot, &posture).expect("low level");
     let frame = SensorFrame {
@@ -50,7 +59,17 @@ fn setup() -> (LowLevel, SensorFrame, LowLevelSetpoint) {
 
 #[test]
 fn low_level_tick_does_not_allocate() {
-    let (mut low, mut frame, sp) = setup();
+    let (low, frame, sp) = setup();
+    assert_no_allocation(low, frame, sp);
+}
+
+#[test]
+fn low_level_tick_with_coupled_arms_does_not_allocate() {
+    let (low, frame, sp) = setup_relative(400.0);
+    assert_no_allocation(low, frame, sp);
+}
+
+fn assert_no_allocation(mut low: LowLevel, mut frame: SensorFrame, sp: LowLevelSetpoint) {
     // first tick outside the measurement (nothing is lazily allocated, but be fair)
     let _ = low.step(&frame, &sp);
     let mut last = None;

@@ -172,6 +172,26 @@ pub struct PushingControllerConfig {
     /// docs/pushing.md.
     #[serde(default = "default_ball_velocity_lead")]
     pub ball_velocity_lead_n_s: f64,
+    /// Time constant with which the robot's heading reference turns to face the chair's
+    /// rear-axle midpoint, s; 0 = at once (each tick the reference jumps to the measured
+    /// bearing, the balancer's yaw loop doing the smoothing). With τ > 0 the reference advances
+    /// by the commanded yaw rate and closes `dt/τ` of the bearing (within
+    /// `heading_bearing_band_rad`) each tick, so the robot's own lateral sway — the ball's
+    /// non-minimum-phase swing when the lateral lean changes, which at once turned the body
+    /// the wrong way and then 35 % past the command — is not turned into body yaw, and the
+    /// hand targets, which turn with the reference, stop swinging the chair. The chair's
+    /// measured yaw rate as the feed-forward instead made the robot chase the chair (empty yaw
+    /// overshoot 28 → 46 %). Shipped 0.5 for the MPC, 0 for the quasi-static formulations
+    /// (docs/pushing.md). Typical 0.2–1 when on. Default 0.
+    #[serde(default)]
+    pub heading_bearing_time_constant_s: f64,
+    /// The part of the bearing within ± this band is closed with
+    /// `heading_bearing_time_constant_s`, the part beyond it at once, rad: the filter is for
+    /// the robot's own sway of a few degrees, not for a chair that has turned away (closing
+    /// 20–40° with τ let heavy chairs spin under the hands in the constraint suite: arm force
+    /// 7–12× the limit). Typical 0.03–0.1. Default 0.0524 (3°).
+    #[serde(default = "default_heading_bearing_band")]
+    pub heading_bearing_band_rad: f64,
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
     /// When the optimizer fails, the lean decays toward zero at this rate, rad/s (never faster
@@ -216,6 +236,11 @@ impl PushingControllerConfig {
             "orbit_feedforward_below_m_s",
             self.orbit_feedforward_below_m_s,
         )?;
+        non_negative(
+            "heading_bearing_time_constant_s",
+            self.heading_bearing_time_constant_s,
+        )?;
+        non_negative("heading_bearing_band_rad", self.heading_bearing_band_rad)?;
         for k in 0..2 {
             non_negative(
                 &format!("anti_windup_shortfall[{k}]"),
@@ -254,6 +279,10 @@ impl PushingControllerConfig {
             (None, _) => Ok(()),
         }
     }
+}
+
+fn default_heading_bearing_band() -> f64 {
+    3f64.to_radians()
 }
 
 fn default_ball_velocity_lead() -> f64 {
@@ -823,7 +852,20 @@ impl PushingController {
         // the tracked chair heading instead made a positive feedback: the robot's yaw swung the
         // hands about the ball centre and turned the chair further (found in simulation).
         let heading = match relative {
-            Some(rel) if input.frame_yaw_rad.is_finite() => input.frame_yaw_rad + rel.bearing_rad,
+            Some(rel) if input.frame_yaw_rad.is_finite() => {
+                let tau = self.cfg.heading_bearing_time_constant_s;
+                if tau > 0.0 {
+                    // the bearing within the band is closed with τ, beyond it at once
+                    let band = self.cfg.heading_bearing_band_rad;
+                    let inner = rel.bearing_rad.clamp(-band, band);
+                    input.frame_yaw_rad
+                        + cmd.omega_rad_s * dt_s
+                        + (dt_s / tau).min(1.0) * inner
+                        + (rel.bearing_rad - inner)
+                } else {
+                    input.frame_yaw_rad + rel.bearing_rad
+                }
+            }
             _ => chair.heading_rad + steer.beta_rad,
         };
         let targets = ee_targets_t_m(

@@ -835,3 +835,53 @@ fn beta_is_held_below_the_hold_speed_and_steers_above_it() {
         }
     }
 }
+
+/// `heading_bearing_time_constant_s`: with τ > 0 the robot's heading reference advances by the
+/// commanded ω·dt and closes dt/τ of the rear-axle bearing within ± `heading_bearing_band_rad`,
+/// the part beyond the band at once; with τ = 0 (the quasi-static formulations' setting) it
+/// jumps to the bearing. Shipped τ = 1 s for the MPC only (docs/pushing.md).
+#[test]
+fn the_heading_reference_filters_the_bearing_within_its_band() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let shipped = if f == FormulationKind::Mpc { 1.0 } else { 0.0 };
+        assert_eq!(c.config().heading_bearing_time_constant_s, shipped, "{f:?}");
+        for tau in [0.0, 0.5] {
+            let mut cfg = *c.config();
+            cfg.heading_bearing_time_constant_s = tau;
+            cfg.heading_bearing_band_rad = 3f64.to_radians();
+            // both hands shifted sideways: the axle midpoint's bearing is 0.04 / 0.5 ≈ 4.6°
+            // (beyond the band) or 0.01 / 0.5 ≈ 1.1° (within it)
+            for dy in [0.01, -0.04, 0.04] {
+                let mut c = PushingController::new(
+                    cfg,
+                    robot(),
+                    chair.config().geometry,
+                    chair.parameters(),
+                )
+                .expect("controller");
+                let mut i = input(0.01, 0.3, &chair);
+                i.frame_yaw_rad = 0.7;
+                i.hands_t_m = Some([[0.38, 0.21 + dy, 0.81], [0.38, -0.21 + dy, 0.81]]);
+                let (dt, omega) = (0.01, i.command.omega_rad_s);
+                let o = c.step(&i, dt);
+                let b = o.chair_relative.expect("hands").bearing_rad;
+                assert!(b.abs() > 0.01, "{f:?}: fixture bearing {b}");
+                let want = if tau > 0.0 {
+                    let band = cfg.heading_bearing_band_rad;
+                    let inner = b.clamp(-band, band);
+                    0.7 + omega * dt + dt / tau * inner + (b - inner)
+                } else {
+                    0.7 + b
+                };
+                let got = o.balance.yaw_rad;
+                assert!(
+                    (got - want).abs() < 1e-12,
+                    "{f:?} τ {tau} dy {dy}: heading {got}, expected {want} (bearing {b})"
+                );
+                // beyond the band the reference still faces the axle within the band
+                assert!((0.7 + b - got).abs() <= cfg.heading_bearing_band_rad + omega * dt);
+            }
+        }
+    }
+}

@@ -403,7 +403,11 @@ impl ImpedanceController {
                     ..Default::default()
                 };
             }
-            self.last_input
+            // a held input couples to nothing: the partner's error was of another tick
+            ImpedanceInput {
+                partner: None,
+                ..self.last_input
+            }
         };
         self.load(&inp.body, &inp.q_rad, &inp.qd_rad_s);
         if self
@@ -463,7 +467,13 @@ impl ImpedanceController {
         let e_dot = x_dot - xd_dot;
         // relative impedance: the horizontal spring-damper between the hands' errors
         let mut coupling = Vector3::zeros();
-        if let Some(p) = inp.partner {
+        // a partner error that is not finite is ignored (the arm runs uncoupled)
+        if let Some(p) = inp.partner.filter(|p| {
+            p.error_o_m
+                .iter()
+                .chain(&p.error_rate_o_m_s)
+                .all(|v| v.is_finite())
+        }) {
             let (kr, br) = (
                 self.cfg.relative_stiffness_n_per_m,
                 self.cfg.relative_damping_n_s_per_m,

@@ -181,7 +181,7 @@ pub struct PushingControllerConfig {
     /// the wrong way and then 35 % past the command — is not turned into body yaw, and the
     /// hand targets, which turn with the reference, stop swinging the chair. The chair's
     /// measured yaw rate as the feed-forward instead made the robot chase the chair (empty yaw
-    /// overshoot 28 → 46 %). Shipped 0.5 for the MPC, 0 for the quasi-static formulations
+    /// overshoot 28 → 46 %). Shipped 1 for the MPC, 0 for the quasi-static formulations
     /// (docs/pushing.md). Typical 0.2–1 when on. Default 0.
     #[serde(default)]
     pub heading_bearing_time_constant_s: f64,
@@ -859,8 +859,8 @@ impl PushingController {
                     let band = self.cfg.heading_bearing_band_rad;
                     let inner = rel.bearing_rad.clamp(-band, band);
                     input.frame_yaw_rad
-                        + cmd.omega_rad_s * dt_s
-                        + (dt_s / tau).min(1.0) * inner
+                        + cmd.omega_rad_s * dt
+                        + (dt / tau).min(1.0) * inner
                         + (rel.bearing_rad - inner)
                 } else {
                     input.frame_yaw_rad + rel.bearing_rad

@@ -202,3 +202,50 @@ fn negative_relative_gains_are_refused() {
     let e = cfg.validate().expect_err("NaN B_r");
     assert!(e.to_string().contains("relative_damping_n_s_per_m"), "{e}");
 }
+
+/// Review findings: a partner error that is not finite is ignored (the arm runs uncoupled
+/// instead of dropping to gravity compensation), and a held input (this arm's sample invalid)
+/// does not carry the last tick's partner with it.
+#[test]
+fn a_bad_partner_or_a_held_input_runs_uncoupled() {
+    let mut coupled = arm(K_R, B_R);
+    let mut free = arm(0.0, 0.0);
+    let i = input(&mut coupled, [0.015, -0.005, 0.0], 0.4);
+    let alone = free.step(&i, 1e-3).task_force_h_n;
+    let mut bad = i;
+    bad.partner = Some(TrackingError {
+        error_o_m: [f64::NAN, 0.0, 0.0],
+        error_rate_o_m_s: [0.0; 3],
+    });
+    let o = coupled.step(&bad, 1e-3);
+    assert_eq!(o.status, attendant_control::impedance::ImpedanceStatus::Ok);
+    for k in 0..3 {
+        assert!(
+            (o.task_force_h_n[k] - alone[k]).abs() < 1e-9,
+            "{:?}",
+            o.task_force_h_n
+        );
+    }
+    // a coupled tick, then this arm's sample is lost: the held input runs without the partner
+    let mut good = i;
+    good.partner = Some(partner([-0.015, 0.005, 0.0], [0.0; 3], 0.4));
+    let c = coupled.step(&good, 1e-3).task_force_h_n;
+    assert!(
+        (c[0] - alone[0]).abs() > 1.0,
+        "the fixture couples: {c:?} vs {alone:?}"
+    );
+    let mut lost = good;
+    lost.joints_valid = false;
+    let h = coupled.step(&lost, 1e-3);
+    assert_eq!(
+        h.status,
+        attendant_control::impedance::ImpedanceStatus::HeldLastGoodInput
+    );
+    for k in 0..3 {
+        assert!(
+            (h.task_force_h_n[k] - alone[k]).abs() < 1e-9,
+            "{:?}",
+            h.task_force_h_n
+        );
+    }
+}

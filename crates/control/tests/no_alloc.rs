@@ -67,6 +67,19 @@ fn low_level_tick_does_not_allocate() {
 fn low_level_tick_with_coupled_arms_does_not_allocate() {
     let (low, frame, sp) = setup_relative(400.0);
     assert_no_allocation(low, frame, sp);
+    // and the coupled path ran: the hands' errors differ here, so the torques do too
+    let (mut coupled, frame, sp) = setup_relative(400.0);
+    let (mut free, _, _) = setup();
+    let (a, _) = coupled.step(&frame, &sp);
+    let (b, _) = free.step(&frame, &sp);
+    let diff = (0..2)
+        .flat_map(|s| (0..7).map(move |k| (s, k)))
+        .map(|(s, k)| (a.joint_torque_n_m[s][k] - b.joint_torque_n_m[s][k]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        diff > 1e-3,
+        "the relative impedance changed no torque: {diff}"
+    );
 }
 
 fn assert_no_allocation(mut low: LowLevel, mut frame: SensorFrame, sp: LowLevelSetpoint) {

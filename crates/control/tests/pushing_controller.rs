@@ -885,3 +885,35 @@ fn the_heading_reference_filters_the_bearing_within_its_band() {
         }
     }
 }
+
+/// Regression (review): the heading rule used the raw `dt_s`, so a NaN or infinite tick length
+/// made the heading reference NaN (the balancer held its yaw, but the arms' frame went NaN and
+/// they re-ran their last input). It takes the cleaned tick like the rest of `step`.
+#[test]
+fn regression_a_bad_tick_length_made_the_filtered_heading_nan() {
+    let (c, chair) = controller(FormulationKind::Mpc, SolverKind::Clarabel);
+    let cfg = *c.config();
+    assert!(cfg.heading_bearing_time_constant_s > 0.0);
+    for bad in [f64::NAN, f64::INFINITY, -0.01, 0.0] {
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut i = input(0.01, 0.3, &chair);
+        i.frame_yaw_rad = 0.7;
+        i.hands_t_m = Some([[0.38, 0.22, 0.81], [0.38, -0.20, 0.81]]);
+        let o = c.step(&i, bad);
+        let b = o.chair_relative.expect("hands").bearing_rad;
+        let dt = 1.0 / cfg.rate_hz;
+        let band = cfg.heading_bearing_band_rad;
+        let inner = b.clamp(-band, band);
+        let want = 0.7
+            + i.command.omega_rad_s * dt
+            + (dt / cfg.heading_bearing_time_constant_s) * inner
+            + (b - inner);
+        assert!(
+            (o.balance.yaw_rad - want).abs() < 1e-12,
+            "dt {bad}: heading {} (expected {want})",
+            o.balance.yaw_rad
+        );
+    }
+}

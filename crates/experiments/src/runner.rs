@@ -147,12 +147,16 @@ impl Runner {
                     _ => PAPER_PHI0,
                 };
                 // config/controller/identification.toml (the scenario loader completed it);
-                // the rear track again from the chair, which the caller may have replaced
+                // the rear track and g again from the chair and the robot, which the caller may
+                // have replaced
                 identification = match sc.identification {
                     Some(mut cfg) => {
                         let rear = chair.config().geometry.rear_track_m;
+                        let g = sc.robot.config.gravity_m_s2;
                         cfg.ekf.rear_track_m = rear;
                         cfg.rls.rear_track_m = rear;
+                        cfg.ekf.gravity_m_s2 = g;
+                        cfg.rls.gravity_m_s2 = g;
                         Some(
                             attendant_estimation::identification::ChairIdentification::new(
                                 cfg, &sc.robot, &posture, chair,

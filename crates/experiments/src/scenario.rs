@@ -280,7 +280,8 @@ pub struct Scenario {
     pub pushing: Option<attendant_control::pushing::PushingControllerConfig>,
     /// Online-identification config when `file.parameters` is `ekf` or `rls`, completed with
     /// the estimator kind, the loaded chair's rear track and the robot's gravity (the runner
-    /// takes the rear track again from [`Scenario::wheelchair`], which a caller may replace).
+    /// takes both again from [`Scenario::wheelchair`] and [`Scenario::robot`], which a caller
+    /// may replace). Read whenever a chair is present; used only with a pushing controller.
     pub identification: Option<attendant_estimation::identification::IdentificationConfig>,
 }
 
@@ -482,13 +483,41 @@ impl Scenario {
                         .unwrap_or(DEFAULT_IDENTIFICATION),
                 );
                 let text = read(&ip)?;
-                Some(parse_identification(
+                let cfg = parse_identification(
                     &text,
                     &ip,
                     kind,
                     chair.config().geometry.rear_track_m,
                     robot.config.gravity_m_s2,
-                )?)
+                )?;
+                // an interval mean is one pushing tick of sensor frames: another window would
+                // average over the wrong span without saying so
+                let sampling = match kind {
+                    attendant_estimation::identification::ChairEstimatorKind::Ekf => {
+                        cfg.ekf.wrench_sampling
+                    }
+                    attendant_estimation::identification::ChairEstimatorKind::Rls => {
+                        cfg.rls.wrench_sampling
+                    }
+                };
+                let rate_hz = pushing
+                    .as_ref()
+                    .map_or(crate::runner::COMMAND_RATE_HZ, |p| p.rate_hz);
+                let frames = (1.0 / (rate_hz * sim.dt_s)).round().max(1.0) as usize;
+                if sampling == attendant_estimation::chair::WrenchSampling::IntervalMean
+                    && cfg.wrench.window_samples != frames
+                {
+                    return Err(ScenarioError::Invalid {
+                        path: ip,
+                        field: "wrench.window_samples".into(),
+                        reason: format!(
+                            "is {} but one pushing tick ({rate_hz} Hz) is {frames} sensor frames \
+                             at dt {} s, which `wrench_sampling = \"interval_mean\"` needs",
+                            cfg.wrench.window_samples, sim.dt_s
+                        ),
+                    });
+                }
+                Some(cfg)
             }
             (Some(_), None) => {
                 return Err(invalid(

@@ -152,21 +152,26 @@ fn the_robot_never_falls_in_the_papers_experiments() {
     // occupied yaw step overshot by 28 %, Fig. 5's x mismatch was 1.6 cm, turning in place ran
     // at 0.231 rad/s; with the bearing closed over τ = 1 s within ±3° (ninth session) 8 %,
     // 0.8 cm and 0.263 rad/s (docs/pushing.md)
+    let mut checked = 0;
     for r in rows.iter().filter(|r| r.formulation == "mpc") {
         let v = r.ours;
         if r.experiment.starts_with("occupied: 0.18 rad/s step") && r.figure == "overshoot" {
             let o = v.expect("value");
             assert!(o < 15.0, "mpc: occupied yaw step overshoot {o} %");
+            checked += 1;
         }
         if r.experiment.starts_with("Fig. 5") && r.figure == "max hand mismatch x" {
             let x = v.expect("value");
             assert!(x <= 0.011, "mpc: Fig. 5 x mismatch {x} m (paper 0.011)");
+            checked += 1;
         }
         if r.experiment.starts_with("34.6 kg: turning in place") && r.figure == "mean yaw rate" {
             let w = v.expect("value");
             assert!(w > 0.25, "mpc: turning in place at {w} rad/s");
+            checked += 1;
         }
     }
+    assert_eq!(checked, 3, "a row the MPC checks name was renamed");
 }
 
 /// Regression: with EKF parameters the baseline made the robot fall (occupied steps, 34.6 kg

@@ -225,3 +225,26 @@ fn identification_unknown_and_impossible_values_are_named() {
     let no_rls = &text[..text.find("[rls]").expect("rls table")];
     identification_rejected(no_rls, &["rls"]);
 }
+
+#[test]
+fn an_interval_mean_wrench_window_must_span_one_pushing_tick() {
+    // the shipped window is 10 frames: one 100 Hz tick at the simulator's 1 kHz; at 2 kHz
+    // frames the same window would average over half a tick
+    let ekf = root().join("config/scenarios/push_steps_occupied_ekf.toml");
+    let sc = Scenario::load(&ekf).expect("scenario");
+    let mut file = sc.file.clone();
+    file.sim = Some(attendant_sim::SimConfig {
+        dt_s: 0.0005,
+        ..sc.sim
+    });
+    let msg = Scenario::from_file(file, &ekf, &root())
+        .expect_err("a 10-frame window at 2 kHz frames")
+        .to_string();
+    for n in [
+        "identification.toml",
+        "wrench.window_samples",
+        "20 sensor frames",
+    ] {
+        assert!(msg.contains(n), "`{n}` not in: {msg}");
+    }
+}

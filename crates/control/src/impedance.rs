@@ -348,6 +348,21 @@ impl ImpedanceController {
             .model
             .forward_kinematics(&mut self.chain.data, &self.chain.q)
             .ok()?;
+        let (x, x_dot) = self.ee_position_velocity_o();
+        let (xd, xd_dot, _) = target_in_o(&input.target);
+        let (e, e_dot) = (x - xd, x_dot - xd_dot);
+        if !(e.iter().chain(e_dot.iter()).all(|v| v.is_finite())) {
+            return None;
+        }
+        Some(TrackingError {
+            error_o_m: [e.x, e.y, e.z],
+            error_rate_o_m_s: [e_dot.x, e_dot.y, e_dot.z],
+        })
+    }
+
+    /// The end effector's position and velocity in {O} after forward kinematics of the loaded
+    /// state; leaves the frame Jacobian in `chain.jac`.
+    fn ee_position_velocity_o(&mut self) -> (Vector3<f64>, Vector3<f64>) {
         self.chain
             .model
             .frame_jacobian(&self.chain.data, self.chain.ee_frame, &mut self.chain.jac);
@@ -363,15 +378,7 @@ impl ImpedanceController {
             .frame_pose(&self.chain.data, self.chain.ee_frame)
             .translation
             .vector;
-        let (xd, xd_dot, _) = target_in_o(&input.target);
-        let (e, e_dot) = (x - xd, x_dot - xd_dot);
-        if !(e.iter().chain(e_dot.iter()).all(|v| v.is_finite())) {
-            return None;
-        }
-        Some(TrackingError {
-            error_o_m: [e.x, e.y, e.z],
-            error_rate_o_m_s: [e_dot.x, e_dot.y, e_dot.z],
-        })
+        (x, x_dot)
     }
 
     fn load(&mut self, body: &BodyState, q: &[f64; ARM_JOINTS], qd: &[f64; ARM_JOINTS]) {
@@ -433,25 +440,13 @@ impl ImpedanceController {
                     self.chain.data.mass_matrix[(self.chain.arm_index[r], self.chain.arm_index[c])];
             }
         }
-        self.chain
-            .model
-            .frame_jacobian(&self.chain.data, self.chain.ee_frame, &mut self.chain.jac);
+        let (x, x_dot) = self.ee_position_velocity_o();
         let mut ja = Mat3x7::zeros();
-        let mut x_dot = Vector3::zeros();
         for r in 0..3 {
             for c in 0..ARM_JOINTS {
                 ja[(r, c)] = self.chain.jac[(r, self.chain.arm_index[c])];
             }
-            for c in 0..self.chain.model.nv() {
-                x_dot[r] += self.chain.jac[(r, c)] * self.chain.v[c];
-            }
         }
-        let x = self
-            .chain
-            .model
-            .frame_pose(&self.chain.data, self.chain.ee_frame)
-            .translation
-            .vector;
         let jdot_qdot = match self.chain.model.frame_bias_acceleration(
             &mut self.chain.data,
             &self.chain.v,

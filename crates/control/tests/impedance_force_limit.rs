@@ -7,8 +7,7 @@
 #![allow(missing_docs)]
 
 use attendant_control::impedance::{
-    BodyState, EeTarget, ImpedanceConfig, ImpedanceController, ImpedanceInput, ImpedanceOutput,
-    ImpedanceStatus,
+    BodyState, ImpedanceConfig, ImpedanceController, ImpedanceOutput, ImpedanceStatus,
 };
 use attendant_model::robot::Side;
 
@@ -37,38 +36,6 @@ fn assert_clamped(limited: &ImpedanceOutput, free: &ImpedanceOutput) {
     assert!((limited.task_force_h_n[2] - free.task_force_h_n[2]).abs() < 1e-9);
 }
 
-/// A resting arm whose hand is `offset_t` (in the target frame {T}, yawed `frame_yaw_rad` from
-/// the body's heading) from its target.
-fn input(
-    c: &mut ImpedanceController,
-    q: [f64; 7],
-    offset_t: [f64; 3],
-    frame_yaw_rad: f64,
-) -> ImpedanceInput {
-    let body = BodyState::default();
-    let x = c.ee_position_h_m(&body, &q);
-    // the hand in {T}: rotated by −frame_yaw
-    let (s, co) = frame_yaw_rad.sin_cos();
-    let xt = [co * x[0] + s * x[1], -s * x[0] + co * x[1], x[2]];
-    ImpedanceInput {
-        q_rad: q,
-        qd_rad_s: [0.0; 7],
-        joints_valid: true,
-        body,
-        target: EeTarget {
-            position_h_m: [
-                xt[0] - offset_t[0],
-                xt[1] - offset_t[1],
-                xt[2] - offset_t[2],
-            ],
-            frame_yaw_rad,
-            ..Default::default()
-        },
-        posture_rad: q,
-        partner: None,
-    }
-}
-
 /// ∂x/∂q of the end-effector position in {H}, central differences (independent of the law's
 /// analytic Jacobian).
 fn fd_jacobian(c: &mut ImpedanceController, q: [f64; 7]) -> [[f64; 7]; 3] {
@@ -93,7 +60,7 @@ fn beyond_the_limit_the_horizontal_task_force_is_clamped_and_applied_by_the_join
     let offset = [0.25, -0.08, 0.02];
     let (mut limited, cfg) = setup(80.0);
     let (mut free, _) = setup(1e12);
-    let i = input(&mut limited, GRASP_Q, offset, 0.0);
+    let i = common::resting_input(&mut limited, GRASP_Q, offset, 0.0);
     let a = limited.step(&i, 1e-3);
     let b = free.step(&i, 1e-3);
     println!(
@@ -134,7 +101,7 @@ fn the_force_limit_acts_in_the_target_frame() {
     let offset = [0.25, -0.08, 0.02];
     let (mut limited, _) = setup(80.0);
     let (mut free, _) = setup(1e12);
-    let i = input(&mut limited, GRASP_Q, offset, 0.7);
+    let i = common::resting_input(&mut limited, GRASP_Q, offset, 0.7);
     let a = limited.step(&i, 1e-3);
     let b = free.step(&i, 1e-3);
     println!(
@@ -152,7 +119,7 @@ fn within_the_limit_the_force_limit_changes_nothing() {
     let offset = [0.02, -0.01, 0.01];
     let (mut limited, _) = setup(80.0);
     let (mut free, _) = setup(1e12);
-    let i = input(&mut limited, GRASP_Q, offset, 0.0);
+    let i = common::resting_input(&mut limited, GRASP_Q, offset, 0.0);
     let a = limited.step(&i, 1e-3);
     let b = free.step(&i, 1e-3);
     assert!(b.task_force_h_n[0].abs() < 80.0 && b.task_force_h_n[1].abs() < 80.0);

@@ -6,9 +6,7 @@
 //! `tracking_error` against the error the law itself reports.
 #![allow(missing_docs)]
 
-use attendant_control::impedance::{
-    BodyState, EeTarget, ImpedanceController, ImpedanceInput, TrackingError,
-};
+use attendant_control::impedance::{ImpedanceController, ImpedanceInput, TrackingError};
 use attendant_model::robot::Side;
 
 mod common;
@@ -23,31 +21,6 @@ fn arm(kr: f64, br: f64) -> ImpedanceController {
     cfg.impedance.relative_damping_n_s_per_m = br;
     cfg.impedance.horizontal_force_limit_n = 1e9; // the spring law alone
     ImpedanceController::new(cfg.impedance, &common::robot(), Side::Left, &GRASP_Q).expect("arm")
-}
-
-/// A resting arm whose hand is `offset_t` from its target in {T} (yawed `frame_yaw_rad`).
-fn input(c: &mut ImpedanceController, offset_t: [f64; 3], frame_yaw_rad: f64) -> ImpedanceInput {
-    let body = BodyState::default();
-    let x = c.ee_position_h_m(&body, &GRASP_Q);
-    let (s, co) = frame_yaw_rad.sin_cos();
-    let xt = [co * x[0] + s * x[1], -s * x[0] + co * x[1], x[2]];
-    ImpedanceInput {
-        q_rad: GRASP_Q,
-        qd_rad_s: [0.0; 7],
-        joints_valid: true,
-        body,
-        target: EeTarget {
-            position_h_m: [
-                xt[0] - offset_t[0],
-                xt[1] - offset_t[1],
-                xt[2] - offset_t[2],
-            ],
-            frame_yaw_rad,
-            ..Default::default()
-        },
-        posture_rad: GRASP_Q,
-        partner: None,
-    }
 }
 
 fn rot(yaw: f64, v: [f64; 3]) -> [f64; 3] {
@@ -69,7 +42,7 @@ fn hands_displaced_against_each_other_feel_k_plus_2_kr_and_alike_feel_k() {
         let e = [0.012, -0.008, 0.0];
         let mut coupled = arm(K_R, B_R);
         let mut free = arm(0.0, 0.0);
-        let i = input(&mut coupled, e, yaw);
+        let i = common::resting_input(&mut coupled, GRASP_Q, e, yaw);
         let alone = free.step(&i, 1e-3);
         // partner displaced alike: the coupling term vanishes
         let alike = coupled.step(
@@ -104,7 +77,7 @@ fn hands_displaced_against_each_other_feel_k_plus_2_kr_and_alike_feel_k() {
             }
         });
         let mut free2 = arm(0.0, 0.0);
-        let i2 = input(&mut free2, scaled, yaw);
+        let i2 = common::resting_input(&mut free2, GRASP_Q, scaled, yaw);
         let want = free2.step(&i2, 1e-3);
         for ax in 0..3 {
             assert!(
@@ -141,7 +114,7 @@ fn the_relative_damper_acts_on_the_partners_error_rate() {
     // linear in ė_p and zero without the damper
     let mut coupled = arm(K_R, B_R);
     let mut springs_only = arm(K_R, 0.0);
-    let i = input(&mut coupled, [0.0; 3], 0.3);
+    let i = common::resting_input(&mut coupled, GRASP_Q, [0.0; 3], 0.3);
     let base = coupled.step(&i, 1e-3).task_force_h_n;
     let f1 = with_rate(&mut coupled, &i, [0.05, 0.0, 0.0]);
     let f2 = with_rate(&mut coupled, &i, [0.10, 0.0, 0.0]);
@@ -165,7 +138,7 @@ fn the_relative_damper_acts_on_the_partners_error_rate() {
 fn tracking_error_is_the_error_the_law_reports() {
     let mut c = arm(K_R, B_R);
     for (offset, yaw) in [([0.02, -0.01, 0.005], 0.0), ([-0.03, 0.04, 0.0], 1.2)] {
-        let mut i = input(&mut c, offset, yaw);
+        let mut i = common::resting_input(&mut c, GRASP_Q, offset, yaw);
         i.qd_rad_s = [0.1, -0.2, 0.05, 0.3, 0.0, -0.1, 0.2];
         let te = c.tracking_error(&i).expect("valid input");
         let out = c.step(&i, 1e-3);
@@ -210,7 +183,7 @@ fn negative_relative_gains_are_refused() {
 fn a_bad_partner_or_a_held_input_runs_uncoupled() {
     let mut coupled = arm(K_R, B_R);
     let mut free = arm(0.0, 0.0);
-    let i = input(&mut coupled, [0.015, -0.005, 0.0], 0.4);
+    let i = common::resting_input(&mut coupled, GRASP_Q, [0.015, -0.005, 0.0], 0.4);
     let alone = free.step(&i, 1e-3).task_force_h_n;
     let mut bad = i;
     bad.partner = Some(TrackingError {

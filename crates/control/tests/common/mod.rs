@@ -24,3 +24,35 @@ pub fn lowlevel_config() -> LowLevelConfig {
     )
     .expect("parse")
 }
+
+/// A resting arm (q̇ = 0, body upright) whose hand is `offset_t` from its target in the target
+/// frame {T}, yawed `frame_yaw_rad` from the body's heading; no partner.
+pub fn resting_input(
+    c: &mut attendant_control::impedance::ImpedanceController,
+    q: [f64; 7],
+    offset_t: [f64; 3],
+    frame_yaw_rad: f64,
+) -> attendant_control::impedance::ImpedanceInput {
+    let body = attendant_control::impedance::BodyState::default();
+    let x = c.ee_position_h_m(&body, &q);
+    // the hand in {T}: rotated by −frame_yaw
+    let (s, co) = frame_yaw_rad.sin_cos();
+    let xt = [co * x[0] + s * x[1], -s * x[0] + co * x[1], x[2]];
+    attendant_control::impedance::ImpedanceInput {
+        q_rad: q,
+        qd_rad_s: [0.0; 7],
+        joints_valid: true,
+        body,
+        target: attendant_control::impedance::EeTarget {
+            position_h_m: [
+                xt[0] - offset_t[0],
+                xt[1] - offset_t[1],
+                xt[2] - offset_t[2],
+            ],
+            frame_yaw_rad,
+            ..Default::default()
+        },
+        posture_rad: q,
+        partner: None,
+    }
+}

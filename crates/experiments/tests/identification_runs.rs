@@ -294,3 +294,124 @@ fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
         assert!(sigma < 0.5, "σ {sigma} N·s/m at {t:.2} s (truth 0.12)");
     }
 }
+
+/// The 13-seed statistics the session notes and `docs/experiments.md` quote (ignored: ≈ 1 min on
+/// two cores). Per formulation and chair (empty 11.8 kg with a 0.15 rad/s turn, occupied 79.4 kg
+/// with 0.18 rad/s; the `experiments` profile: a 0.2 m/s step at 1 s, the turn at 10 s, a stop at
+/// 20 s, a reverse turn at 0.3 m/s from 24 s), seeds 1–12 and 21: how many runs stay within 10 %
+/// of the true mass sooner than the paper (13.4 s empty, 10.2 s occupied), the median of that
+/// time (a run still leaving the band after 29 s counts as never), and the mean steady error
+/// (mean |m̂ − m| from 25 s). Asserts what holds for every formulation: no fall, and a mean
+/// steady error below the paper's (1.1 kg empty, 3.2 kg occupied).
+/// `cargo test --release -p attendant-experiments --test identification_runs identification_statistics -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn identification_statistics_over_13_seeds() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let template =
+        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
+    let seeds: Vec<u64> = (1..=12).chain([21]).collect();
+    let mut jobs = Vec::new();
+    for v in Variant::ALL {
+        for chair in ["empty", "occupied"] {
+            for &seed in &seeds {
+                jobs.push((v, chair, seed));
+            }
+        }
+    }
+    let run = |(v, chair, seed): (Variant, &'static str, u64)| {
+        let (omega, m) = if chair == "empty" {
+            (0.15, 11.8)
+        } else {
+            (0.18, 79.4)
+        };
+        let mut sc = pushing_scenario(
+            &template,
+            "identification",
+            chair,
+            v,
+            vec![
+                seg(1.0, 0.2, 0.0),
+                seg(10.0, 0.2, omega),
+                seg(20.0, 0.0, 0.0),
+                seg(24.0, 0.3, -omega),
+            ],
+            30.0,
+            ParameterSource::Ekf,
+        )
+        .expect("scenario");
+        sc.file.seed = seed;
+        let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
+        let last_out = s
+            .mass
+            .iter()
+            .rev()
+            .find(|(_, x)| ((x - m) / m).abs() > 0.1)
+            .map(|x| x.0);
+        let within = match last_out {
+            None => 0.0,
+            Some(t) if t < 29.0 => t,
+            Some(_) => f64::INFINITY,
+        };
+        let tail: Vec<f64> = s
+            .mass
+            .iter()
+            .filter(|x| x.0 >= 25.0)
+            .map(|x| (x.1 - m).abs())
+            .collect();
+        let err = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
+        (v.name(), chair, seed, within, err, summary.fallen)
+    };
+    let results: Vec<_> = std::thread::scope(|sc| {
+        let run = &run;
+        let handles: Vec<_> = (0..2)
+            .map(|k| {
+                let mine: Vec<_> = jobs
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .filter(|(i, _)| i % 2 == k)
+                    .map(|(_, j)| j)
+                    .collect();
+                sc.spawn(move || mine.into_iter().map(run).collect::<Vec<_>>())
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("worker"))
+            .collect()
+    });
+    for v in Variant::ALL {
+        for (chair, paper_s, paper_kg) in [("empty", 13.4, 1.1), ("occupied", 10.2, 3.2)] {
+            let mut rs: Vec<_> = results
+                .iter()
+                .filter(|r| r.0 == v.name() && r.1 == chair)
+                .collect();
+            rs.sort_by_key(|r| r.2);
+            let mut times: Vec<f64> = rs.iter().map(|r| r.3).collect();
+            times.sort_by(f64::total_cmp);
+            let beat = rs.iter().filter(|r| r.3 <= paper_s).count();
+            let mean = rs.iter().map(|r| r.4).sum::<f64>() / rs.len() as f64;
+            let worst = rs.iter().map(|r| r.4).fold(0.0, f64::max);
+            eprintln!(
+                "{} {chair}: within 10 % sooner than the paper's {paper_s} s in {beat} / {}; median {:.2} s; mean steady error {mean:.2} kg (worst {worst:.2}); per seed (s, kg) {:?}",
+                v.name(),
+                rs.len(),
+                times[times.len() / 2],
+                rs.iter()
+                    .map(|r| (
+                        r.2,
+                        (r.3 * 10.0).round() / 10.0,
+                        (r.4 * 100.0).round() / 100.0
+                    ))
+                    .collect::<Vec<_>>()
+            );
+            assert!(rs.iter().all(|r| !r.5), "{} {chair}: a run fell", v.name());
+            assert!(
+                mean < paper_kg,
+                "{} {chair}: mean steady error {mean} kg (paper {paper_kg})",
+                v.name()
+            );
+        }
+    }
+}

@@ -6,7 +6,8 @@
 //! `regression_achieved_arm_force_and_workspace_exceed_their_limits`. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
 //! formulation instead of the CI sample (printing the pass count and the worst case's seed);
 //! `ATTENDANT_SUITE_PERTURB=1` adds sensor noise ×1–3, body and chair pushes up to 100 N and a
-//! sensor drop-out to every case; `ATTENDANT_SUITE_ONLY=baseline,mpc` limits the formulations.
+//! sensor drop-out to every case; `ATTENDANT_SUITE_ONLY=baseline,mpc` limits the formulations;
+//! `ATTENDANT_SUITE_THREADS=2` runs the seeds on two threads (same report).
 #![allow(missing_docs)]
 
 use std::path::Path;
@@ -28,6 +29,13 @@ fn random_pushing_runs_stay_within_their_limits() {
     let mut failures = Vec::new();
     // ATTENDANT_SUITE_ONLY=baseline,mpc runs those formulations only
     let only = std::env::var("ATTENDANT_SUITE_ONLY").ok();
+    // ATTENDANT_SUITE_THREADS=n spreads the seeds over n threads (the report is the same: the
+    // results are gathered in seed order)
+    let threads: usize = std::env::var("ATTENDANT_SUITE_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1)
+        .clamp(1, 64);
     for v in Variant::ALL {
         if only
             .as_deref()
@@ -42,9 +50,7 @@ fn random_pushing_runs_stay_within_their_limits() {
         let mut achieved_failed = Vec::new();
         // per run that did not fall: worst arm force / limit, worst hand displacement / margin
         let (mut forces, mut displacements) = (Vec::new(), Vec::new());
-        for seed in 1..=runs {
-            let case = draw(&template, v, seed, perturb).expect("case");
-            let r = run(&case, Tolerances::default()).expect("run");
+        for (seed, r) in run_seeds(&template, v, runs, perturb, threads) {
             if r.passed() {
                 passed += 1;
             } else {
@@ -108,6 +114,39 @@ fn random_pushing_runs_stay_within_their_limits() {
         );
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Seeds 1..=runs of formulation `v`, run on `threads` threads, in seed order.
+fn run_seeds(
+    template: &Scenario,
+    v: Variant,
+    runs: u64,
+    perturb: bool,
+    threads: usize,
+) -> Vec<(u64, attendant_experiments::suite::CaseResult)> {
+    let one = |seed: u64| {
+        let case = draw(template, v, seed, perturb).expect("case");
+        (seed, run(&case, Tolerances::default()).expect("run"))
+    };
+    let mut out: Vec<_> = std::thread::scope(|sc| {
+        let one = &one;
+        let handles: Vec<_> = (0..threads as u64)
+            .map(|k| {
+                sc.spawn(move || {
+                    (1..=runs)
+                        .filter(|s| s % threads as u64 == k)
+                        .map(one)
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("worker"))
+            .collect()
+    });
+    out.sort_by_key(|r| r.0);
+    out
 }
 
 /// What broke: the 1000-seed suite's falls (2026-12-13: baseline 15 of 1000, constrained 1, MPC

@@ -257,6 +257,39 @@ pub fn two_minute_drive_segments(cycles: usize) -> Vec<Segment> {
     segs
 }
 
+/// The steps experiments' command (Sec. V-A): a 0.2 m/s step at 1 s, a turn at `omega_rad_s`
+/// while moving from 10 s, a stop at 20 s, a reverse turn at 0.3 m/s from 24 s (30 s runs).
+pub fn steps_segments(omega_rad_s: f64) -> Vec<Segment> {
+    vec![
+        seg(1.0, 0.2, 0.0),
+        seg(10.0, 0.2, omega_rad_s),
+        seg(20.0, 0.0, 0.0),
+        seg(24.0, 0.3, -omega_rad_s),
+    ]
+}
+
+/// The online-mass figures of a 30 s steps run against the true mass `mass_kg`: the time from
+/// which the estimate stays within 10 % (`None` if it still leaves the band after 29 s) and the
+/// mean |m̂ − m| from 25 s (the steady-state error), s and kg.
+pub fn mass_band_metrics(mass: &[(f64, f64)], mass_kg: f64) -> (Option<f64>, f64) {
+    let out = mass
+        .iter()
+        .rev()
+        .find(|(_, m)| ((m - mass_kg) / mass_kg).abs() > 0.1)
+        .map(|x| x.0);
+    let within = match out {
+        None => Some(0.0),
+        Some(t) if t < 29.0 => Some(t),
+        Some(_) => None,
+    };
+    let tail: Vec<f64> = mass
+        .iter()
+        .filter(|x| x.0 >= 25.0)
+        .map(|x| (x.1 - mass_kg).abs())
+        .collect();
+    (within, tail.iter().sum::<f64>() / tail.len().max(1) as f64)
+}
+
 /// A run's name and its series.
 pub type NamedSeries = (String, Series);
 
@@ -283,12 +316,7 @@ pub fn run_all(
                 &name,
                 chair,
                 v,
-                vec![
-                    seg(1.0, 0.2, 0.0),
-                    seg(10.0, 0.2, omega),
-                    seg(20.0, 0.0, 0.0),
-                    seg(24.0, 0.3, -omega),
-                ],
+                steps_segments(omega),
                 30.0,
                 parameters,
             )?;
@@ -333,24 +361,7 @@ pub fn run_all(
             ));
             if matches!(parameters, ParameterSource::Ekf | ParameterSource::Rls) {
                 let e = format!("{chair}: online mass ({mass} kg)");
-                let out = s
-                    .mass
-                    .iter()
-                    .rev()
-                    .find(|(_, m)| ((m - mass) / mass).abs() > 0.1)
-                    .map(|x| x.0);
-                let conv = match out {
-                    None => Some(0.0),
-                    Some(t) if t < 29.0 => Some(t),
-                    Some(_) => None,
-                };
-                let tail: Vec<f64> = s
-                    .mass
-                    .iter()
-                    .filter(|x| x.0 >= 25.0)
-                    .map(|x| (x.1 - mass).abs())
-                    .collect();
-                let err = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
+                let (conv, err) = mass_band_metrics(&s.mass, mass);
                 rows.push(row(
                     &e,
                     v,

@@ -2,7 +2,9 @@
 //! the joint-torque sensors) against the plant's true one, on the occupied step run.
 #![allow(missing_docs)]
 
-use attendant_experiments::paper::{Variant, pushing_scenario, seg};
+use attendant_experiments::paper::{
+    Variant, mass_band_metrics, pushing_scenario, seg, steps_segments,
+};
 use attendant_experiments::runner::Runner;
 use attendant_experiments::scenario::{ParameterSource, Scenario};
 use std::path::Path;
@@ -150,29 +152,14 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
                 "identification",
                 "occupied",
                 v,
-                vec![
-                    seg(1.0, 0.2, 0.0),
-                    seg(10.0, 0.2, 0.18),
-                    seg(20.0, 0.0, 0.0),
-                    seg(24.0, 0.3, -0.18),
-                ],
+                steps_segments(0.18),
                 30.0,
                 ParameterSource::Ekf,
             )
             .expect("scenario");
             sc.file.seed = seed;
             let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
-            let tail: Vec<f64> = s
-                .mass
-                .iter()
-                .filter(|x| x.0 >= 25.0)
-                .map(|x| (x.1 - m).abs())
-                .collect();
-            (
-                seed,
-                summary.fallen,
-                tail.iter().sum::<f64>() / tail.len().max(1) as f64,
-            )
+            (seed, summary.fallen, mass_band_metrics(&s.mass, m).1)
         })
         .collect()
 }
@@ -330,36 +317,16 @@ fn identification_statistics_over_13_seeds() {
             "identification",
             chair,
             v,
-            vec![
-                seg(1.0, 0.2, 0.0),
-                seg(10.0, 0.2, omega),
-                seg(20.0, 0.0, 0.0),
-                seg(24.0, 0.3, -omega),
-            ],
+            steps_segments(omega),
             30.0,
             ParameterSource::Ekf,
         )
         .expect("scenario");
         sc.file.seed = seed;
         let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
-        let last_out = s
-            .mass
-            .iter()
-            .rev()
-            .find(|(_, x)| ((x - m) / m).abs() > 0.1)
-            .map(|x| x.0);
-        let within = match last_out {
-            None => 0.0,
-            Some(t) if t < 29.0 => t,
-            Some(_) => f64::INFINITY,
-        };
-        let tail: Vec<f64> = s
-            .mass
-            .iter()
-            .filter(|x| x.0 >= 25.0)
-            .map(|x| (x.1 - m).abs())
-            .collect();
-        let err = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
+        let (within, err) = mass_band_metrics(&s.mass, m);
+        // still leaving the band after 29 s: never
+        let within = within.unwrap_or(f64::INFINITY);
         (v.name(), chair, seed, within, err, summary.fallen)
     };
     let results: Vec<_> = std::thread::scope(|sc| {

@@ -199,6 +199,7 @@ fn ekf_bench(c: &mut Criterion, name: &str, ekf: &mut attendant_estimation::ekf:
             let input = ChairInput {
                 force_x_w_n: 10.0 + (t).sin(),
                 moment_z_n_m: 0.5 * (0.5 * t).cos(),
+                wrench_degraded: false,
                 tracking: Some(ChairTracking {
                     x_i_m: 0.2 * t,
                     forward_m_s: 0.2,

@@ -16,6 +16,12 @@ pub struct ChairInput {
     pub moment_z_n_m: f64,
     /// A tracker sample taken at this tick, if one arrived.
     pub tracking: Option<ChairTracking>,
+    /// The wrench is known to be degraded (an arm's force solve was damped near a singularity
+    /// within the averaging window, [`crate::WrenchOutput::window_damped`]): the EKF then takes
+    /// its degraded wrench noise for the tick. The RLS does not use the flag (its regressor
+    /// filter would have to re-prime for 5τ after each such tick).
+    #[serde(default)]
+    pub wrench_degraded: bool,
 }
 
 impl ChairInput {

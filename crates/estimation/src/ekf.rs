@@ -106,6 +106,26 @@ pub struct WheelchairEkfConfig {
     pub wrench_force_noise_n: f64,
     /// 1σ noise of the measured Γ_τ per tick sample, N·m. Default 0.3.
     pub wrench_moment_noise_n_m: f64,
+    /// 1σ of Γ_x on a tick whose wrench is flagged degraded ([`ChairInput::wrench_degraded`]:
+    /// an arm's force solve was damped near a singularity), N. Such a wrench is biased, not
+    /// noisy (traced: a braking arm's 18 N read as 4 N for 0.25 s); the large noise lets the
+    /// tracker carry the speeds through it and keeps the bias out of φ. Default 50.
+    #[serde(default = "default_degraded_force_noise_n")]
+    pub degraded_wrench_force_noise_n: f64,
+    /// 1σ of Γ_τ on a degraded tick, N·m. Default 10.
+    #[serde(default = "default_degraded_moment_noise_n_m")]
+    pub degraded_wrench_moment_noise_n_m: f64,
+    /// Time constant of the wrench the parameter Jacobian `∂q̈/∂φ = −M⁻¹ Y(q̇, q̈)` is evaluated
+    /// with, s; 0 = this tick's wrench (the exact derivative of the discrete map). With this
+    /// tick's noisy wrench in both the prediction and the gain, the gain correlates with the
+    /// innovation (errors in variables) and m̂ is pumped up by `∝ σ_Γ² / m³` per tick whether
+    /// or not the chair accelerates; a first-order low-pass of the earlier ticks' wrenches
+    /// (this tick's enters after the prediction) leaves this tick's noise out. It must exceed
+    /// the wrench noise's correlation time (the estimator's 10 Hz differentiators: 16 ms; one
+    /// tick of lag did not help) and stay short against the chair's accelerations (0.2 s
+    /// stalled the first push). Default 0; the simulation runner 0.04 (docs/estimation.md §2).
+    #[serde(default)]
+    pub jacobian_wrench_time_constant_s: f64,
     /// Random walk of φ per √s, per kg of the current mass estimate m̂: the variance added per
     /// tick is `(w_i m̂)² dt`. Every entry of φ is proportional to m for a given geometry, so one
     /// set of rates fits chairs from 10 to 150 kg. It also lets φ follow a change of load and
@@ -129,6 +149,14 @@ pub struct WheelchairEkfConfig {
     pub limits: InputLimits,
 }
 
+fn default_degraded_force_noise_n() -> f64 {
+    50.0
+}
+
+fn default_degraded_moment_noise_n_m() -> f64 {
+    10.0
+}
+
 impl Default for WheelchairEkfConfig {
     fn default() -> Self {
         Self {
@@ -146,6 +174,9 @@ impl Default for WheelchairEkfConfig {
             yaw_rate_process_noise_rad_s_per_sqrt_s: 0.004,
             wrench_force_noise_n: 1.0,
             wrench_moment_noise_n_m: 0.3,
+            jacobian_wrench_time_constant_s: 0.0,
+            degraded_wrench_force_noise_n: default_degraded_force_noise_n(),
+            degraded_wrench_moment_noise_n_m: default_degraded_moment_noise_n_m(),
             parameter_random_walk_per_kg_per_sqrt_s: [0.01, 0.001, 0.001, 0.001, 0.0001],
             innovation_gate: 30.0,
             max_consecutive_rejections: 10,
@@ -183,6 +214,18 @@ impl WheelchairEkfConfig {
         )?;
         non_negative("wrench_force_noise_n", self.wrench_force_noise_n)?;
         non_negative("wrench_moment_noise_n_m", self.wrench_moment_noise_n_m)?;
+        non_negative(
+            "jacobian_wrench_time_constant_s",
+            self.jacobian_wrench_time_constant_s,
+        )?;
+        non_negative(
+            "degraded_wrench_force_noise_n",
+            self.degraded_wrench_force_noise_n,
+        )?;
+        non_negative(
+            "degraded_wrench_moment_noise_n_m",
+            self.degraded_wrench_moment_noise_n_m,
+        )?;
         validate_non_negative5(
             "parameter_random_walk_per_kg_per_sqrt_s",
             &self.parameter_random_walk_per_kg_per_sqrt_s,
@@ -283,6 +326,9 @@ pub struct WheelchairEkf {
     p: EkfMatrix,
     r: Mat5,
     gamma_prev: Vector2<f64>,
+    /// Low-pass of the interval wrenches up to the previous tick (the parameter Jacobian's
+    /// wrench when `jacobian_wrench_time_constant_s` > 0).
+    gamma_jac: Vector2<f64>,
     initialized: bool,
     pending_dt_s: f64,
     rejections: u32,
@@ -293,6 +339,18 @@ pub struct WheelchairEkf {
 pub fn dynamics(
     x: &EkfVector,
     wrench_w: &Vector2<f64>,
+    model: &ProcessModel,
+) -> (EkfVector, EkfMatrix) {
+    dynamics_with(x, wrench_w, wrench_w, model)
+}
+
+/// As [`dynamics`], with the parameter Jacobian `∂q̈/∂φ = −M⁻¹ Y(q̇, q̈_J)` evaluated at the
+/// acceleration `q̈_J` that `jacobian_wrench_w` gives (the exact derivative when it equals
+/// `wrench_w`).
+pub fn dynamics_with(
+    x: &EkfVector,
+    wrench_w: &Vector2<f64>,
+    jacobian_wrench_w: &Vector2<f64>,
     model: &ProcessModel,
 ) -> (EkfVector, EkfMatrix) {
     let rear_track_m = model.rear_track_m;
@@ -312,6 +370,7 @@ pub fn dynamics(
         - viscous_friction(&params, rear_track_m, speed)
         - coulomb;
     let acc = solve_mass(&params, &rhs);
+    let acc_j = solve_mass(&params, &(rhs + (jacobian_wrench_w - wrench_w)));
     // M⁻¹ in closed form: M = [[φ₁, −φ₃], [−φ₃, φ₄]]
     let det = phi[0] * phi[3] - phi[2] * phi[2];
     let m_inv = Matrix2::new(phi[3], phi[2], phi[2], phi[0]) / det;
@@ -325,7 +384,7 @@ pub fn dynamics(
     );
     let da_dqd = -(m_inv * d_cn);
     // M q̈ + C q̇ + N_w = Y(q̇, q̈) φ = Γ  ⇒  ∂q̈/∂φ = −M⁻¹ Y(q̇, q̈)
-    let da_dphi = -(m_inv * regressor(speed, &acc, rear_track_m));
+    let da_dphi = -(m_inv * regressor(speed, &acc_j, rear_track_m));
     let da_dc = -(m_inv * Vector2::new(model.gravity_m_s2 * th, 0.0));
     let (s, c) = theta.sin_cos();
     let mut f = EkfVector::zeros();
@@ -360,12 +419,25 @@ pub fn transition(
     model: &ProcessModel,
     integrator: Integrator,
 ) -> (EkfVector, EkfMatrix) {
-    let (f1, j1) = dynamics(x, wrench_w, model);
+    transition_with(x, wrench_w, wrench_w, dt_s, model, integrator)
+}
+
+/// As [`transition`], the parameter Jacobian evaluated with `jacobian_wrench_w` (see
+/// [`dynamics_with`]).
+pub fn transition_with(
+    x: &EkfVector,
+    wrench_w: &Vector2<f64>,
+    jacobian_wrench_w: &Vector2<f64>,
+    dt_s: f64,
+    model: &ProcessModel,
+    integrator: Integrator,
+) -> (EkfVector, EkfMatrix) {
+    let (f1, j1) = dynamics_with(x, wrench_w, jacobian_wrench_w, model);
     match integrator {
         Integrator::Euler => (x + f1 * dt_s, EkfMatrix::identity() + j1 * dt_s),
         Integrator::Midpoint => {
             let xm = x + f1 * (0.5 * dt_s);
-            let (fm, jm) = dynamics(&xm, wrench_w, model);
+            let (fm, jm) = dynamics_with(&xm, wrench_w, jacobian_wrench_w, model);
             let dxm = EkfMatrix::identity() + j1 * (0.5 * dt_s);
             (x + fm * dt_s, EkfMatrix::identity() + (jm * dxm) * dt_s)
         }
@@ -404,6 +476,7 @@ impl WheelchairEkf {
             p,
             r,
             gamma_prev: Vector2::zeros(),
+            gamma_jac: Vector2::zeros(),
             initialized: false,
             pending_dt_s: 0.0,
             rejections: 0,
@@ -535,7 +608,7 @@ impl WheelchairEkf {
         }
     }
 
-    fn process_noise(&self, dt_s: f64) -> EkfMatrix {
+    fn process_noise(&self, dt_s: f64, wrench_degraded: bool) -> EkfMatrix {
         let c = &self.cfg;
         let mut q = EkfMatrix::zeros();
         q[(0, 0)] = c.position_process_noise_m_per_sqrt_s.powi(2) * dt_s;
@@ -546,12 +619,15 @@ impl WheelchairEkf {
         let phi = &self.x;
         let det = phi[5] * phi[8] - phi[7] * phi[7];
         let m_inv = Matrix2::new(phi[8], phi[7], phi[7], phi[5]) / det;
-        let r_gamma = Matrix2::new(
-            c.wrench_force_noise_n.powi(2),
-            0.0,
-            0.0,
-            c.wrench_moment_noise_n_m.powi(2),
-        );
+        let (sigma_f, sigma_tau) = if wrench_degraded {
+            (
+                c.degraded_wrench_force_noise_n,
+                c.degraded_wrench_moment_noise_n_m,
+            )
+        } else {
+            (c.wrench_force_noise_n, c.wrench_moment_noise_n_m)
+        };
+        let r_gamma = Matrix2::new(sigma_f.powi(2), 0.0, 0.0, sigma_tau.powi(2));
         let qv = m_inv * r_gamma * m_inv.transpose() * (dt_s * dt_s);
         for r in 0..2 {
             for k in 0..2 {
@@ -598,6 +674,7 @@ impl WheelchairEkf {
         }
         if !self.initialized {
             self.gamma_prev = gamma;
+            self.gamma_jac = gamma;
             return match tracking_ok {
                 Some(z) => {
                     self.initialize_kinematics(&z);
@@ -616,14 +693,22 @@ impl WheelchairEkf {
         // predict
         let g_mid = interval_wrench(self.cfg.wrench_sampling, Some(self.gamma_prev), gamma);
         self.gamma_prev = gamma;
-        let (xp, f) = transition(
+        // the parameter Jacobian's wrench: this tick's (the exact derivative), or a low-pass of
+        // the earlier ticks' that this tick's noise has not entered yet (errors in variables)
+        let tau_j = self.cfg.jacobian_wrench_time_constant_s;
+        let g_jac = if tau_j > 0.0 { self.gamma_jac } else { g_mid };
+        if tau_j > 0.0 {
+            self.gamma_jac += (g_mid - self.gamma_jac) * (h / (tau_j + h));
+        }
+        let (xp, f) = transition_with(
             &self.x,
             &g_mid,
+            &g_jac,
             h,
             &self.process_model(),
             self.cfg.integrator,
         );
-        let pp = f * self.p * f.transpose() + self.process_noise(h);
+        let pp = f * self.p * f.transpose() + self.process_noise(h, input.wrench_degraded);
         if !(all_finite(&xp) && all_finite(&pp)) {
             self.initialized = false;
             return self.held(EkfStatus::NumericalFailure, 0.0);

@@ -107,6 +107,9 @@ enum Estimator {
 pub struct IdentificationOutput {
     /// The handle wrench Γ = [F_x, τ_z] in {W} the estimator was given, [N, N·m].
     pub wrench_w: [f64; 2],
+    /// Whether that wrench was flagged degraded (an arm's averaging window held a solve damped
+    /// near a singularity, [`crate::WrenchOutput::window_damped`]).
+    pub wrench_degraded: bool,
     /// The estimator's current parameters (published or not).
     pub estimate: InertialParameters,
     /// √P_mm / m̂ of the EKF (0 for the RLS).
@@ -128,6 +131,8 @@ pub struct ChairIdentification {
     last: IdentificationOutput,
     /// Filtered hand forces in {O} [left, right] of the last ticks, newest at `history_head`.
     history: [[[f64; 3]; 2]; WRENCH_DELAY_CAPACITY],
+    /// Whether either arm's filtered force of that tick held a damped solve.
+    history_degraded: [bool; WRENCH_DELAY_CAPACITY],
     history_head: usize,
     history_len: usize,
 }
@@ -162,10 +167,12 @@ impl ChairIdentification {
             ball_radius_m: robot.ball.radius_m,
             last_stamp_s: f64::NEG_INFINITY,
             history: [[[0.0; 3]; 2]; WRENCH_DELAY_CAPACITY],
+            history_degraded: [false; WRENCH_DELAY_CAPACITY],
             history_head: 0,
             history_len: 0,
             last: IdentificationOutput {
                 wrench_w: [0.0; 2],
+                wrench_degraded: false,
                 estimate: InertialParameters::from_vector(&Vector5::from(initial)),
                 mass_relative_std: f64::INFINITY,
                 published: None,
@@ -215,6 +222,8 @@ impl ChairIdentification {
             self.wrench[0].last_output().force_filtered_o_n,
             self.wrench[1].last_output().force_filtered_o_n,
         ];
+        self.history_degraded[self.history_head] =
+            self.wrench.iter().any(|w| w.last_output().window_damped);
         self.history_len = (self.history_len + 1).min(WRENCH_DELAY_CAPACITY);
         let age_s = frame.time_s - frame.chair.stamp_s;
         let delay = if self.cfg.align_wrench_to_tracker
@@ -227,8 +236,9 @@ impl ChairIdentification {
         } else {
             0
         };
-        let forces = self.history
-            [(self.history_head + WRENCH_DELAY_CAPACITY - delay) % WRENCH_DELAY_CAPACITY];
+        let slot = (self.history_head + WRENCH_DELAY_CAPACITY - delay) % WRENCH_DELAY_CAPACITY;
+        let forces = self.history[slot];
+        let degraded = self.history_degraded[slot];
         // the force the robot applies on a handle is minus the force the handle applies on the
         // hand, rotated from {O} (world axes) into {W}
         let to_w = |f: [f64; 3]| Vector2::new(-(cs * f[0] + sn * f[1]), -(-sn * f[0] + cs * f[1]));
@@ -245,6 +255,7 @@ impl ChairIdentification {
             force_x_w_n: g[0],
             moment_z_n_m: g[1],
             tracking: fresh.then_some(frame.chair.value),
+            wrench_degraded: degraded,
         };
         let (phi, rel_std) = match &mut self.estimator {
             Estimator::Ekf(e) => {
@@ -257,6 +268,7 @@ impl ChairIdentification {
         let gated = rel_std.is_nan() || rel_std > self.cfg.publish_mass_relative_std;
         self.last = IdentificationOutput {
             wrench_w: [g[0], g[1]],
+            wrench_degraded: degraded,
             estimate,
             mass_relative_std: rel_std,
             published: (!gated && estimate.is_physical()).then_some(estimate),

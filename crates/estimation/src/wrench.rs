@@ -244,6 +244,11 @@ pub struct WrenchOutput {
     pub min_singular_value_m: f64,
     /// Damping λ applied, m².
     pub damping_m2: f64,
+    /// Whether the moving average holds a sample whose solve was damped (`damping_m2 > 0`):
+    /// near a singularity the damped least squares drops the force along the weak direction
+    /// (traced in the closed loop: a braking arm at s_min 0.014 m read 4 N of 18 N), so the
+    /// filtered force is biased toward zero until the window has passed.
+    pub window_damped: bool,
     /// What happened.
     pub status: WrenchStatus,
 }
@@ -263,6 +268,8 @@ pub struct WrenchEstimator {
     avg_h: MovingAverage3,
     last: WrenchOutput,
     have_estimate: bool,
+    /// Samples pushed into the moving average since the last damped one (saturating).
+    samples_since_damped: usize,
 }
 
 impl WrenchEstimator {
@@ -298,6 +305,7 @@ impl WrenchEstimator {
                 ..Default::default()
             },
             have_estimate: false,
+            samples_since_damped: usize::MAX,
         })
     }
 
@@ -325,6 +333,7 @@ impl WrenchEstimator {
         self.have_prev_ball_v = false;
         self.ball_accel = [0.0; 2];
         self.have_estimate = false;
+        self.samples_since_damped = usize::MAX;
         self.last = WrenchOutput {
             status: WrenchStatus::NoValidInputYet,
             ..Default::default()
@@ -421,6 +430,11 @@ impl WrenchEstimator {
         // {H} = {O} rotated by yaw about z: F_H = R_z(yaw)ᵀ F_O
         let fh = [cy * f.x + sy * f.y, -sy * f.x + cy * f.y, f.z];
         let fo = [f.x, f.y, f.z];
+        self.samples_since_damped = if damping > 0.0 {
+            0
+        } else {
+            self.samples_since_damped.saturating_add(1)
+        };
         let out = WrenchOutput {
             force_o_n: fo,
             force_filtered_o_n: self.avg_o.push(fo),
@@ -429,6 +443,7 @@ impl WrenchEstimator {
             unexplained_torque_n_m: unexplained,
             min_singular_value_m: s_min,
             damping_m2: damping,
+            window_damped: self.samples_since_damped < self.cfg.window_samples,
             status: if damping > 0.0 {
                 WrenchStatus::NearSingular
             } else {

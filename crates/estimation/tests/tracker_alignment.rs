@@ -80,3 +80,52 @@ fn an_older_sample_than_the_history_uses_the_oldest_wrench_kept() {
         assert_eq!(ancient[k], now[k + 1 - cap], "tick {k}");
     }
 }
+
+/// Runs `ticks` pushing ticks with the right arm stretched (all joints 0: near-singular, the
+/// force solve damped) during the ticks in `stretched`, and returns each tick's degraded flag.
+fn degraded_flags(
+    mut id: ChairIdentification,
+    age_ticks: f64,
+    ticks: u32,
+    stretched: std::ops::Range<u32>,
+) -> Vec<bool> {
+    let mut frame: SensorFrame = support::valid_frame();
+    let mut out = Vec::new();
+    for k in 0..ticks {
+        frame.arms.value.q_rad[1] = if stretched.contains(&k) {
+            [0.0; 7]
+        } else {
+            support::PUSHING_POSTURE
+        };
+        for j in 0..10u32 {
+            let t = f64::from(k) * TICK_S + f64::from(j) * 1e-3;
+            frame.time_s = t;
+            frame.arms.stamp_s = t;
+            frame.imu.stamp_s = t;
+            frame.ball.stamp_s = t;
+            id.step_arms(&frame, 1e-3);
+        }
+        frame.chair.stamp_s = frame.time_s - age_ticks * TICK_S;
+        out.push(id.tick(&frame, TICK_S).wrench_degraded);
+    }
+    out
+}
+
+#[test]
+fn a_damped_arm_flags_the_wrench_of_its_ticks_with_the_trackers_delay() {
+    // the window is one tick of frames: exactly the stretched ticks are degraded, handed to
+    // the estimator when the tracker sample describing them arrives
+    let now = degraded_flags(pipeline(true), 0.0, 20, 10..13);
+    let old = degraded_flags(pipeline(true), 1.0, 20, 10..13);
+    let unaligned = degraded_flags(pipeline(false), 1.0, 20, 10..13);
+    for k in 0..20u32 {
+        let i = k as usize;
+        assert_eq!(now[i], (10..13).contains(&k), "tick {k}: current sample");
+        assert_eq!(
+            old[i],
+            (11..14).contains(&k),
+            "tick {k}: sample one tick old"
+        );
+        assert_eq!(unaligned[i], now[i], "tick {k}: unaligned");
+    }
+}

@@ -512,3 +512,52 @@ fn a_stale_ball_velocity_holds_the_base_acceleration() {
     let _ = est.step(&inp, 1e-3);
     assert!(est.ball_acceleration_o_m_s2()[0] < held[0]);
 }
+
+#[test]
+fn a_damped_solve_flags_the_window_until_it_has_passed() {
+    // the flag must cover exactly the samples whose moving average holds a damped solve: set
+    // by the damped sample, kept for the window's other N − 1 samples, cleared after
+    let robot = robot();
+    let side = Side::Right;
+    let mut truth = Truth::new(&robot, side);
+    let window = 10;
+    let cfg = WrenchEstimatorConfig {
+        window_samples: window,
+        ..Default::default()
+    };
+    let mut est = WrenchEstimator::new(cfg, &robot, side, &POSTURE).expect("est");
+    let f = Vector3::new(-5.0, 20.0, -15.0);
+    let regular = static_motion(0.0);
+    let mut stretched = static_motion(0.0);
+    stretched.q[3..].copy_from_slice(&[0.0; 7]);
+    for _ in 0..3 * window {
+        let o = est.step(&input(&regular, truth.measured_torque(&regular, &f)), 1e-3);
+        assert_eq!(o.status, WrenchStatus::Ok);
+        assert!(!o.window_damped, "a regular posture never flags the window");
+    }
+    let o = est.step(
+        &input(&stretched, truth.measured_torque(&stretched, &f)),
+        1e-3,
+    );
+    assert_eq!(o.status, WrenchStatus::NearSingular);
+    assert!(o.window_damped);
+    // the damped estimate is short of the applied force
+    assert!(Vector3::from(o.force_o_n).norm() < 0.9 * f.norm());
+    for k in 1..=window {
+        let o = est.step(&input(&regular, truth.measured_torque(&regular, &f)), 1e-3);
+        assert_eq!(o.status, WrenchStatus::Ok);
+        assert_eq!(
+            o.window_damped,
+            k < window,
+            "sample {k} after the damped one (window {window})"
+        );
+    }
+    // a reset forgets it
+    est.step(
+        &input(&stretched, truth.measured_torque(&stretched, &f)),
+        1e-3,
+    );
+    est.reset();
+    let o = est.step(&input(&regular, truth.measured_torque(&regular, &f)), 1e-3);
+    assert!(!o.window_damped);
+}

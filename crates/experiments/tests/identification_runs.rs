@@ -282,6 +282,69 @@ fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
     }
 }
 
+/// The Sec. V-A steps run (30 s, EKF parameters) of `chair` with formulation `v` and `seed`:
+/// the time from which m̂ stays within 10 % (`None`: still leaving it after 29 s) and whether
+/// the robot fell.
+fn steps_mass_band(v: Variant, chair: &str, seed: u64) -> (Option<f64>, bool) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let template =
+        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
+    let (omega, m) = if chair == "empty" {
+        (0.15, 11.8)
+    } else {
+        (0.18, 79.4)
+    };
+    let mut sc = pushing_scenario(
+        &template,
+        "identification",
+        chair,
+        v,
+        steps_segments(omega),
+        30.0,
+        ParameterSource::Ekf,
+    )
+    .expect("scenario");
+    sc.file.seed = seed;
+    let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
+    (mass_band_metrics(&s.mass, m).0, summary.fallen)
+}
+
+/// Regression (tenth session): while the empty chair cruised, m̂ rose steadily (seed 1,
+/// baseline: 12.6 kg at 2 s → 14.5 kg at 20 s, out of the 10 % band from 13 s until the restart
+/// at 25 s; 0 of 13 seeds within the band sooner than the paper's 13.4 s). The EKF's parameter
+/// Jacobian took this tick's noisy wrench, which also drives the innovation (errors in
+/// variables); it now takes a 40 ms low-pass of the earlier ticks'
+/// (`WheelchairEkfConfig::jacobian_wrench_time_constant_s`; docs/estimation.md §2).
+#[test]
+fn regression_wrench_noise_pumped_the_cruising_empty_chairs_mass_out_of_the_band() {
+    for seed in [1, 3] {
+        let (within, fallen) = steps_mass_band(Variant::ALL[0], "empty", seed);
+        eprintln!("baseline, empty, seed {seed}: within 10 % from {within:?} s");
+        assert!(!fallen);
+        assert!(
+            within.is_some_and(|t| t <= 13.4),
+            "seed {seed}: within 10 % from {within:?} s (paper 13.4 s; 25.0 s before)"
+        );
+    }
+}
+
+/// Regression (tenth session): at the stop the right arm came within s_min 0.014 m of a
+/// singularity (shoulder j2 at its lower limit), the damped least squares read 4 of 18 N, and
+/// the EKF took the chair for lighter (MPC, occupied, seed 2: m̂ out of the 10 % band from the
+/// stop at 20 s to 22.0 s; 9 of 13 seeds within sooner than the paper). The wrench of such
+/// ticks is now flagged (`WrenchOutput::window_damped`) and the EKF takes its degraded wrench
+/// noise for them.
+#[test]
+fn regression_a_damped_arm_at_the_stop_read_as_a_lighter_occupied_chair() {
+    let (within, fallen) = steps_mass_band(Variant::ALL[2], "occupied", 2);
+    eprintln!("MPC, occupied, seed 2: within 10 % from {within:?} s");
+    assert!(!fallen);
+    assert!(
+        within.is_some_and(|t| t <= 10.2),
+        "within 10 % from {within:?} s (paper 10.2 s; 22.0 s before)"
+    );
+}
+
 /// The 13-seed statistics the session notes and `docs/experiments.md` quote (ignored: ≈ 1 min on
 /// two cores). Per formulation and chair (empty 11.8 kg with a 0.15 rad/s turn, occupied 79.4 kg
 /// with 0.18 rad/s; the `experiments` profile: a 0.2 m/s step at 1 s, the turn at 10 s, a stop at

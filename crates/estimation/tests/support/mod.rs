@@ -160,6 +160,7 @@ impl ChairSim {
         ChairInput {
             force_x_w_n: g[0],
             moment_z_n_m: g[1],
+            wrench_degraded: false,
             tracking: Some(ChairTracking {
                 x_i_m: s.x_i_m + n.position_m * self.rng.sample(),
                 y_i_m: s.y_i_m + n.position_m * self.rng.sample(),

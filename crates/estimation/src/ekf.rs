@@ -126,6 +126,14 @@ pub struct WheelchairEkfConfig {
     /// stalled the first push). Default 0; the simulation runner 0.04 (docs/estimation.md §2).
     #[serde(default)]
     pub jacobian_wrench_time_constant_s: f64,
+    /// The low-pass Jacobian applies only while the mass 1σ is at most this fraction of m̂
+    /// (before, the exact one). The bias it removes builds up over seconds of little
+    /// excitation; while φ₀ is still far off, the first push's large accelerations identify
+    /// the chair, and a lagged Jacobian delays that (measured: the empty chair's first step
+    /// published 0.2 s later and overshot 70–110 % instead of 0–10 %, pushed with φ₀'s 60 kg
+    /// meanwhile). Default 1; the simulation runner 0.05 (the publication gate).
+    #[serde(default = "default_low_pass_below")]
+    pub jacobian_wrench_low_pass_below_mass_relative_std: f64,
     /// Random walk of φ per √s, per kg of the current mass estimate m̂: the variance added per
     /// tick is `(w_i m̂)² dt`. Every entry of φ is proportional to m for a given geometry, so one
     /// set of rates fits chairs from 10 to 150 kg. It also lets φ follow a change of load and
@@ -147,6 +155,10 @@ pub struct WheelchairEkfConfig {
 
     /// Input plausibility limits.
     pub limits: InputLimits,
+}
+
+fn default_low_pass_below() -> f64 {
+    1.0
 }
 
 fn default_degraded_force_noise_n() -> f64 {
@@ -175,6 +187,7 @@ impl Default for WheelchairEkfConfig {
             wrench_force_noise_n: 1.0,
             wrench_moment_noise_n_m: 0.3,
             jacobian_wrench_time_constant_s: 0.0,
+            jacobian_wrench_low_pass_below_mass_relative_std: default_low_pass_below(),
             degraded_wrench_force_noise_n: default_degraded_force_noise_n(),
             degraded_wrench_moment_noise_n_m: default_degraded_moment_noise_n_m(),
             parameter_random_walk_per_kg_per_sqrt_s: [0.01, 0.001, 0.001, 0.001, 0.0001],
@@ -217,6 +230,10 @@ impl WheelchairEkfConfig {
         non_negative(
             "jacobian_wrench_time_constant_s",
             self.jacobian_wrench_time_constant_s,
+        )?;
+        non_negative(
+            "jacobian_wrench_low_pass_below_mass_relative_std",
+            self.jacobian_wrench_low_pass_below_mass_relative_std,
         )?;
         non_negative(
             "degraded_wrench_force_noise_n",
@@ -696,7 +713,13 @@ impl WheelchairEkf {
         // the parameter Jacobian's wrench: this tick's (the exact derivative), or a low-pass of
         // the earlier ticks' that this tick's noise has not entered yet (errors in variables)
         let tau_j = self.cfg.jacobian_wrench_time_constant_s;
-        let g_jac = if tau_j > 0.0 { self.gamma_jac } else { g_mid };
+        let converged = self.p[(5, 5)].max(0.0).sqrt()
+            <= self.cfg.jacobian_wrench_low_pass_below_mass_relative_std * self.x[5].abs();
+        let g_jac = if tau_j > 0.0 && converged {
+            self.gamma_jac
+        } else {
+            g_mid
+        };
         if tau_j > 0.0 {
             self.gamma_jac += (g_mid - self.gamma_jac) * (h / (tau_j + h));
         }

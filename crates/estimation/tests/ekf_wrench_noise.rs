@@ -187,6 +187,55 @@ fn regression_wrench_noise_pumped_the_empty_chairs_mass_up_while_cruising() {
     }
 }
 
+#[test]
+fn the_low_pass_jacobian_waits_for_a_converged_mass() {
+    // from the paper's φ₀ (60 kg, 1σ 60 kg) the filter runs exactly as with the exact Jacobian
+    // until the mass 1σ is within the threshold, and differs after
+    let run = |tau_j_s: f64| {
+        let cfg = WheelchairEkfConfig {
+            wrench_sampling: WrenchSampling::IntervalMean,
+            jacobian_wrench_time_constant_s: tau_j_s,
+            jacobian_wrench_low_pass_below_mass_relative_std: 0.05,
+            ..Default::default()
+        };
+        let mut e = WheelchairEkf::new(cfg).expect("ekf");
+        let mut g = Gauss::new(3);
+        let mut truth = Straight {
+            t: 0.0,
+            x_m: 0.0,
+            v_m_s: 0.0,
+        };
+        // a push and a release: 6 N for 1 s, then the bearings' share
+        let force = |t: f64| if t < 1.0 { 6.0 } else { 0.2 };
+        let mut out = Vec::new();
+        for _ in 0..400 {
+            let input = ChairInput {
+                force_x_w_n: force(truth.t + 0.5 * DT) + 0.5 * g.sample(),
+                moment_z_n_m: 0.0,
+                tracking: Some(truth.sample(&mut g)),
+                wrench_degraded: false,
+            };
+            let o = e.step(&input, DT);
+            out.push((o.parameters.mass_kg, o.mass_relative_std()));
+            truth.advance(force);
+        }
+        out
+    };
+    let exact = run(0.0);
+    let low_pass = run(0.04);
+    let first = exact
+        .iter()
+        .position(|(_, rel)| *rel <= 0.05)
+        .expect("the mass converges within 4 s");
+    eprintln!(
+        "mass 1σ within 5 % after {} ticks (m̂ {:.2} kg, truth {MASS_KG})",
+        first, exact[first].0
+    );
+    // the prediction after the first converged tick is the first that takes the low-pass
+    assert_eq!(exact[..=first], low_pass[..=first]);
+    assert_ne!(exact[first + 1], low_pass[first + 1]);
+}
+
 /// m̂ after a stop from 0.2 m/s at 0.4 m/s² whose wrench reads 30 % of the braking force for
 /// the middle 0.25 s (a damped arm near a singularity), flagged or not.
 fn mass_after_a_misread_stop_kg(flagged: bool) -> f64 {

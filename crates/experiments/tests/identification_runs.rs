@@ -3,7 +3,7 @@
 #![allow(missing_docs)]
 
 use attendant_experiments::paper::{
-    Variant, mass_band_metrics, pushing_scenario, seg, steps_segments,
+    Variant, mass_band_metrics, pushing_scenario, seg, step_metrics, steps_segments,
 };
 use attendant_experiments::runner::Runner;
 use attendant_experiments::scenario::{ParameterSource, Scenario};
@@ -324,6 +324,33 @@ fn regression_wrench_noise_pumped_the_cruising_empty_chairs_mass_out_of_the_band
         assert!(
             within.is_some_and(|t| t <= 13.4),
             "seed {seed}: within 10 % from {within:?} s (paper 13.4 s; 25.0 s before)"
+        );
+    }
+}
+
+/// Regression (tenth session): with the low-pass Jacobian on from the first tick, the empty
+/// chair's first identification (during the ballbot's backward pull before the push) came
+/// 0.2 s later, while the controller still pushed with φ₀'s 60 kg: the 0.2 m/s step of the
+/// experiments' seed 21 overshot 69 / 71 / 110 % (baseline / constrained / MPC; 10 / 0 / 2 %
+/// before). The low-pass now waits for a mass 1σ within 5 %
+/// (`WheelchairEkfConfig::jacobian_wrench_low_pass_below_mass_relative_std`).
+#[test]
+fn regression_a_lagged_jacobian_delayed_the_first_identification_and_the_empty_step_overshot() {
+    for v in Variant::ALL {
+        let sc = empty_step_and_turn(v, 9.5);
+        let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
+        let m = step_metrics(&s.speed, 1.0, 0.0, 0.2);
+        eprintln!(
+            "{}: empty 0.2 m/s step with EKF parameters, overshoot {:.1} %",
+            v.name(),
+            m.overshoot_pct
+        );
+        assert!(!summary.fallen);
+        assert!(
+            m.overshoot_pct < 25.0,
+            "{}: overshoot {} % (69–110 % with the low-pass from the start)",
+            v.name(),
+            m.overshoot_pct
         );
     }
 }

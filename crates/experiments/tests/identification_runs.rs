@@ -173,7 +173,8 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
 /// with the arm task-inertia cap and the command lead limit 3.8 / 4.2 / 1.8 kg (a lead of
 /// 0.15 m/s gave 4.2 / 5.6 / 2.2 kg); with the bearing coefficient's prior 1σ at 0.01 s/m
 /// (eighth session) 1.26 / 1.79 / 1.45 kg, and with the steering's β lead limit as well 0.30 /
-/// 0.54 / 1.28 kg.
+/// 0.54 / 1.28 kg; with the tenth session's low-pass parameter Jacobian and degraded wrench
+/// noise 0.66 / 0.72 / 0.55 kg.
 /// The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
 fn check_occupied_mass_over_seeds(v: Variant) {
     let runs = occupied_mass_over_seeds(v);

@@ -5,17 +5,28 @@
 
 mod support;
 
-use attendant_estimation::{ChairEstimatorKind, ChairIdentification};
+use attendant_estimation::{ChairEstimatorKind, ChairIdentification, IdentificationOutput};
 use attendant_interface::SensorFrame;
 
 const TICK_S: f64 = 0.01;
 
 /// Runs `ticks` pushing ticks of 10 joint-sensor frames each, the tracker sample `age_ticks`
-/// old, and returns the wrench each tick handed to the estimator.
-fn wrenches(mut id: ChairIdentification, age_ticks: f64, ticks: u32) -> Vec<[f64; 2]> {
+/// old, the right arm stretched (all joints 0: near-singular, its force solve damped) during the
+/// ticks in `stretched`, and returns each tick's output.
+fn run(
+    mut id: ChairIdentification,
+    age_ticks: f64,
+    ticks: u32,
+    stretched: std::ops::Range<u32>,
+) -> Vec<IdentificationOutput> {
     let mut frame: SensorFrame = support::valid_frame();
     let mut out = Vec::new();
     for k in 0..ticks {
+        frame.arms.value.q_rad[1] = if stretched.contains(&k) {
+            [0.0; 7]
+        } else {
+            support::PUSHING_POSTURE
+        };
         for j in 0..10u32 {
             let t = f64::from(k) * TICK_S + f64::from(j) * 1e-3;
             frame.time_s = t;
@@ -32,9 +43,17 @@ fn wrenches(mut id: ChairIdentification, age_ticks: f64, ticks: u32) -> Vec<[f64
         frame.chair.stamp_s = frame.time_s - age_ticks * TICK_S;
         frame.chair.value.heading_rad = 0.3;
         frame.chair.value.forward_m_s = 0.1;
-        out.push(id.tick(&frame, TICK_S).wrench_w);
+        out.push(id.tick(&frame, TICK_S));
     }
     out
+}
+
+/// The wrench each tick handed to the estimator (no arm stretched).
+fn wrenches(id: ChairIdentification, age_ticks: f64, ticks: u32) -> Vec<[f64; 2]> {
+    run(id, age_ticks, ticks, 0..0)
+        .iter()
+        .map(|o| o.wrench_w)
+        .collect()
 }
 
 fn pipeline(align: bool) -> ChairIdentification {
@@ -81,34 +100,17 @@ fn an_older_sample_than_the_history_uses_the_oldest_wrench_kept() {
     }
 }
 
-/// Runs `ticks` pushing ticks with the right arm stretched (all joints 0: near-singular, the
-/// force solve damped) during the ticks in `stretched`, and returns each tick's degraded flag.
+/// Each tick's degraded flag with the right arm stretched during `stretched`.
 fn degraded_flags(
-    mut id: ChairIdentification,
+    id: ChairIdentification,
     age_ticks: f64,
     ticks: u32,
     stretched: std::ops::Range<u32>,
 ) -> Vec<bool> {
-    let mut frame: SensorFrame = support::valid_frame();
-    let mut out = Vec::new();
-    for k in 0..ticks {
-        frame.arms.value.q_rad[1] = if stretched.contains(&k) {
-            [0.0; 7]
-        } else {
-            support::PUSHING_POSTURE
-        };
-        for j in 0..10u32 {
-            let t = f64::from(k) * TICK_S + f64::from(j) * 1e-3;
-            frame.time_s = t;
-            frame.arms.stamp_s = t;
-            frame.imu.stamp_s = t;
-            frame.ball.stamp_s = t;
-            id.step_arms(&frame, 1e-3);
-        }
-        frame.chair.stamp_s = frame.time_s - age_ticks * TICK_S;
-        out.push(id.tick(&frame, TICK_S).wrench_degraded);
-    }
-    out
+    run(id, age_ticks, ticks, stretched)
+        .iter()
+        .map(|o| o.wrench_degraded)
+        .collect()
 }
 
 #[test]

@@ -140,26 +140,11 @@ fn seeds() -> Vec<u64> {
 /// chair and EKF parameters, for each of [`seeds`]: whether the robot fell, and the mean
 /// |m̂ − m| over the last 5 s.
 fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let template =
-        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
-    let m = 79.4;
     seeds()
         .into_iter()
         .map(|seed| {
-            let mut sc = pushing_scenario(
-                &template,
-                "identification",
-                "occupied",
-                v,
-                steps_segments(0.18),
-                30.0,
-                ParameterSource::Ekf,
-            )
-            .expect("scenario");
-            sc.file.seed = seed;
-            let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
-            (seed, summary.fallen, mass_band_metrics(&s.mass, m).1)
+            let (_, err, fallen) = steps_mass(v, "occupied", seed);
+            (seed, fallen, err)
         })
         .collect()
 }
@@ -283,10 +268,11 @@ fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
     }
 }
 
-/// The Sec. V-A steps run (30 s, EKF parameters) of `chair` with formulation `v` and `seed`:
-/// the time from which m̂ stays within 10 % (`None`: still leaving it after 29 s) and whether
-/// the robot fell.
-fn steps_mass_band(v: Variant, chair: &str, seed: u64) -> (Option<f64>, bool) {
+/// The Sec. V-A steps run (30 s, EKF parameters; a 0.15 rad/s turn for the empty chair, 0.18 for
+/// the occupied one) of `chair` with formulation `v` and `seed`: the time from which m̂ stays
+/// within 10 % (`None`: still leaving it after 29 s), the steady mass error (mean |m̂ − m| from
+/// 25 s, kg) and whether the robot fell.
+fn steps_mass(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
@@ -307,7 +293,8 @@ fn steps_mass_band(v: Variant, chair: &str, seed: u64) -> (Option<f64>, bool) {
     .expect("scenario");
     sc.file.seed = seed;
     let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
-    (mass_band_metrics(&s.mass, m).0, summary.fallen)
+    let (within, err) = mass_band_metrics(&s.mass, m);
+    (within, err, summary.fallen)
 }
 
 /// Regression (tenth session): while the empty chair cruised, m̂ rose steadily (seed 1,
@@ -319,7 +306,7 @@ fn steps_mass_band(v: Variant, chair: &str, seed: u64) -> (Option<f64>, bool) {
 #[test]
 fn regression_wrench_noise_pumped_the_cruising_empty_chairs_mass_out_of_the_band() {
     for seed in [1, 3] {
-        let (within, fallen) = steps_mass_band(Variant::ALL[0], "empty", seed);
+        let (within, _, fallen) = steps_mass(Variant::ALL[0], "empty", seed);
         eprintln!("baseline, empty, seed {seed}: within 10 % from {within:?} s");
         assert!(!fallen);
         assert!(
@@ -364,7 +351,7 @@ fn regression_a_lagged_jacobian_delayed_the_first_identification_and_the_empty_s
 /// noise for them.
 #[test]
 fn regression_a_damped_arm_at_the_stop_read_as_a_lighter_occupied_chair() {
-    let (within, fallen) = steps_mass_band(Variant::ALL[2], "occupied", 2);
+    let (within, _, fallen) = steps_mass(Variant::ALL[2], "occupied", 2);
     eprintln!("MPC, occupied, seed 2: within 10 % from {within:?} s");
     assert!(!fallen);
     assert!(
@@ -385,9 +372,6 @@ fn regression_a_damped_arm_at_the_stop_read_as_a_lighter_occupied_chair() {
 #[test]
 #[ignore]
 fn identification_statistics_over_13_seeds() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let template =
-        Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
     let seeds: Vec<u64> = (1..=12).chain([21]).collect();
     let mut jobs = Vec::new();
     for v in Variant::ALL {
@@ -398,27 +382,16 @@ fn identification_statistics_over_13_seeds() {
         }
     }
     let run = |(v, chair, seed): (Variant, &'static str, u64)| {
-        let (omega, m) = if chair == "empty" {
-            (0.15, 11.8)
-        } else {
-            (0.18, 79.4)
-        };
-        let mut sc = pushing_scenario(
-            &template,
-            "identification",
-            chair,
-            v,
-            steps_segments(omega),
-            30.0,
-            ParameterSource::Ekf,
-        )
-        .expect("scenario");
-        sc.file.seed = seed;
-        let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
-        let (within, err) = mass_band_metrics(&s.mass, m);
+        let (within, err, fallen) = steps_mass(v, chair, seed);
         // still leaving the band after 29 s: never
-        let within = within.unwrap_or(f64::INFINITY);
-        (v.name(), chair, seed, within, err, summary.fallen)
+        (
+            v.name(),
+            chair,
+            seed,
+            within.unwrap_or(f64::INFINITY),
+            err,
+            fallen,
+        )
     };
     let results: Vec<_> = std::thread::scope(|sc| {
         let run = &run;

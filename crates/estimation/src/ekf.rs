@@ -325,13 +325,17 @@ impl EkfOutput {
     /// 1σ of the mass estimate over the estimate, `√P_mm / m̂` (∞ for a non-positive or
     /// non-finite estimate): how far a consumer should trust the published parameters.
     pub fn mass_relative_std(&self) -> f64 {
-        let m = self.parameters.mass_kg;
-        let var = self.covariance_diagonal[5];
-        if m > 0.0 && var.is_finite() && m.is_finite() {
-            var.max(0.0).sqrt() / m
-        } else {
-            f64::INFINITY
-        }
+        mass_relative_std(self.parameters.mass_kg, self.covariance_diagonal[5])
+    }
+}
+
+/// `√var / m` (∞ for a non-positive or non-finite mass or variance): the mass 1σ over the
+/// estimate, shared by the output, the publication gate and the low-pass Jacobian's switch.
+fn mass_relative_std(mass_kg: f64, variance_kg2: f64) -> f64 {
+    if mass_kg > 0.0 && variance_kg2.is_finite() && mass_kg.is_finite() {
+        variance_kg2.max(0.0).sqrt() / mass_kg
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -387,7 +391,11 @@ pub fn dynamics_with(
         - viscous_friction(&params, rear_track_m, speed)
         - coulomb;
     let acc = solve_mass(&params, &rhs);
-    let acc_j = solve_mass(&params, &(rhs + (jacobian_wrench_w - wrench_w)));
+    let acc_j = if jacobian_wrench_w == wrench_w {
+        acc
+    } else {
+        solve_mass(&params, &(rhs + (jacobian_wrench_w - wrench_w)))
+    };
     // M⁻¹ in closed form: M = [[φ₁, −φ₃], [−φ₃, φ₄]]
     let det = phi[0] * phi[3] - phi[2] * phi[2];
     let m_inv = Matrix2::new(phi[3], phi[2], phi[2], phi[0]) / det;
@@ -713,8 +721,8 @@ impl WheelchairEkf {
         // the parameter Jacobian's wrench: this tick's (the exact derivative), or a low-pass of
         // the earlier ticks' that this tick's noise has not entered yet (errors in variables)
         let tau_j = self.cfg.jacobian_wrench_time_constant_s;
-        let converged = self.p[(5, 5)].max(0.0).sqrt()
-            <= self.cfg.jacobian_wrench_low_pass_below_mass_relative_std * self.x[5].abs();
+        let converged = mass_relative_std(self.x[5], self.p[(5, 5)])
+            <= self.cfg.jacobian_wrench_low_pass_below_mass_relative_std;
         let g_jac = if tau_j > 0.0 && converged {
             self.gamma_jac
         } else {

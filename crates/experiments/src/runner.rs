@@ -84,14 +84,28 @@ pub const PAPER_PHI0: attendant_model::wheelchair::InertialParameters =
 /// controller (with one, its `rate_hz` sets the command period).
 pub const COMMAND_RATE_HZ: f64 = 100.0;
 
+/// The simulator settings a scenario runs with: its `[sim]` table, except that with a pushing
+/// controller the robot starts where that controller is configured to stand — the handle line
+/// `standoff_axle_m − handle_offset_m` ahead of the ball centre. (The two were separate numbers,
+/// 0.38 m and 0.50 − 0.12 m, equal by convention only: a controller configured to stand
+/// elsewhere would have started with its hand targets off the handles.)
+pub fn sim_config_for(sc: &Scenario) -> attendant_sim::SimConfig {
+    let mut cfg = sc.sim;
+    if let (Some(p), Some(chair)) = (&sc.pushing, &sc.wheelchair) {
+        cfg.handle_standoff_m = p.standoff_axle_m - chair.config().geometry.handle_offset_m;
+    }
+    cfg
+}
+
 impl Runner {
-    /// Sets up plant and controllers for a scenario.
+    /// Sets up plant and controllers for a scenario ([`sim_config_for`] places the robot).
     pub fn new(sc: &Scenario) -> Result<Self, ScenarioError> {
         let command_rate_hz = sc.pushing.as_ref().map_or(COMMAND_RATE_HZ, |p| p.rate_hz);
+        let sim_cfg = sim_config_for(sc);
         let mut sim = Simulator::new(
             &sc.robot,
             sc.wheelchair.clone(),
-            sc.sim,
+            sim_cfg,
             sc.file.disturbances.clone(),
             sc.file.faults.clone(),
             sc.file.seed,

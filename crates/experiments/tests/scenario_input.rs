@@ -248,3 +248,49 @@ fn an_interval_mean_wrench_window_must_span_one_pushing_tick() {
         assert!(msg.contains(n), "`{n}` not in: {msg}");
     }
 }
+
+/// Regression (eleventh session): the simulator placed the robot 0.38 m behind the handles
+/// whatever the pushing controller's `standoff_axle_m` said (0.50 m = 0.38 + the chair's
+/// 0.12 m handle offset only by convention), so a controller configured to stand elsewhere
+/// started with its hand targets off the handles. The runner now starts the robot where its
+/// controller stands: the chair's axle `standoff_axle_m` ahead of the ball, and the targets of
+/// the first ticks on the hands.
+#[test]
+fn regression_the_robot_started_at_the_simulators_standoff_not_its_controllers() {
+    use attendant_experiments::runner::{Runner, sim_config_for};
+    for standoff in [0.50, 0.46] {
+        let mut sc = Scenario::load(&root().join("config/scenarios/push_step_occupied.toml"))
+            .expect("scenario");
+        let p = sc.pushing.as_mut().expect("pushing");
+        p.standoff_axle_m = standoff;
+        let offset = sc
+            .wheelchair
+            .as_ref()
+            .expect("chair")
+            .config()
+            .geometry
+            .handle_offset_m;
+        assert!((sim_config_for(&sc).handle_standoff_m - (standoff - offset)).abs() < 1e-12);
+        let mut r = Runner::new(&sc).expect("runner");
+        let st = *r.sim().state();
+        let ix = r.sim().plant().index();
+        let ball_x = st.q[ix.ball_x];
+        assert!(
+            (st.chair.x_i_m - ball_x - standoff).abs() < 1e-9,
+            "standoff {standoff}: axle {} m ahead of the ball",
+            st.chair.x_i_m - ball_x
+        );
+        // 0.5 s at rest (the step comes at 1 s): the hands stay on their targets
+        let mut worst = 0.0_f64;
+        while r.sim().state().time_s < 0.5 && r.step() {
+            for o in &r.last().2.impedance {
+                worst = worst.max(o.error_h_m[0].hypot(o.error_h_m[1]));
+            }
+        }
+        assert!(
+            worst < 0.005,
+            "standoff {standoff}: hand {worst} m off its target"
+        );
+        eprintln!("standoff {standoff}: worst hand error at rest {worst:.4} m");
+    }
+}

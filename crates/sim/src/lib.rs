@@ -103,7 +103,8 @@ pub struct SimConfig {
     pub plant: PlantConfig,
     /// Sensor settings.
     pub sensors: SensorConfig,
-    /// Horizontal distance from the ball centre to the handle line at the start, m.
+    /// Horizontal distance from the ball centre to the handle line at the start, m. (The
+    /// experiments runner sets it from the pushing controller's `standoff_axle_m` when there is one.)
     pub handle_standoff_m: f64,
 }
 

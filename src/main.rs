@@ -216,6 +216,12 @@ fn run(
             "  wheelchair drift {:.4} m, peak grasp force {:.1} N, max lateral axle speed {:.1e} m/s",
             summary.chair_drift_m, summary.max_grasp_force_n, summary.max_chair_lateral_speed_m_s
         );
+        println!(
+            "  arm joints: closest to a stop {:.3} rad, within {:.2} rad of one for {:.2} s",
+            summary.min_joint_stop_margin_rad,
+            attendant_experiments::runner::NEAR_JOINT_STOP_RAD,
+            summary.near_joint_stop_s
+        );
     }
     println!(
         "  fallen: {}, non-finite commands: {}",

@@ -359,6 +359,16 @@ pub fn run_all(
                 None,
                 "bool",
             ));
+            // the plant's arm joints against their position stops (docs/pushing.md: the forward
+            // arm at a joint limit in turns)
+            rows.push(row(
+                &format!("{chair}: steps"),
+                v,
+                "arm joint nearest its stop",
+                Some(summary.min_joint_stop_margin_rad),
+                None,
+                "rad",
+            ));
             if matches!(parameters, ParameterSource::Ekf | ParameterSource::Rls) {
                 let e = format!("{chair}: online mass ({mass} kg)");
                 let (conv, err) = mass_band_metrics(&s.mass, mass);

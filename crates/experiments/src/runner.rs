@@ -12,6 +12,10 @@ use serde::Serialize;
 use crate::command::CommandSource;
 use crate::scenario::{Scenario, ScenarioError};
 
+/// A joint closer than this to its position stop counts as at it in
+/// [`RunSummary::near_joint_stop_s`], rad (≈ 3°).
+pub const NEAR_JOINT_STOP_RAD: f64 = 0.05;
+
 /// Figures of a finished run.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct RunSummary {
@@ -33,6 +37,13 @@ pub struct RunSummary {
     pub max_chair_lateral_speed_m_s: f64,
     /// Largest grasp force magnitude, N.
     pub max_grasp_force_n: f64,
+    /// Closest approach of any arm joint to its position stop over the run (the plant's joint
+    /// limits; negative: pressed past it into the plant's stop), rad. At the grasp 0.20 rad (the
+    /// shoulder's j2); in a turn's stop at the 0.38 m standoff the forward arm reaches its stop
+    /// (docs/pushing.md, "the forward arm at a joint limit"). 0 before the first step.
+    pub min_joint_stop_margin_rad: f64,
+    /// Time with some arm joint within [`NEAR_JOINT_STOP_RAD`] of its stop, s.
+    pub near_joint_stop_s: f64,
     /// Whether the balancer declared a fall.
     pub fallen: bool,
     /// Ticks whose actuator command contained a non-finite value (must be 0).
@@ -431,6 +442,22 @@ impl Runner {
         s.max_grasp_force_n = s
             .max_grasp_force_n
             .max(d.grasp_force_i_n[0].norm().max(d.grasp_force_i_n[1].norm()));
+        let bodies = self.sim.plant().model().bodies();
+        let mut margin = f64::INFINITY;
+        for arm in &ix.arm {
+            for &i in arm {
+                let b = &bodies[i];
+                margin = margin.min(st.q[i] - b.lower_rad).min(b.upper_rad - st.q[i]);
+            }
+        }
+        s.min_joint_stop_margin_rad = if self.step == 1 {
+            margin
+        } else {
+            s.min_joint_stop_margin_rad.min(margin)
+        };
+        if margin < NEAR_JOINT_STOP_RAD {
+            s.near_joint_stop_s += dt;
+        }
         s.fallen = self.low.balancer().fallen();
     }
 

@@ -190,6 +190,19 @@ fn grasped_wheelchair_without_a_command_stands_still() {
         "{}",
         s.max_grasp_force_n
     );
+    // the arms stay at their grasp: its nearest stop (j2) is 0.201 rad away
+    // (crates/sim/tests/grasp_posture.rs), and standing still moves no joint by more than a
+    // few hundredths of a radian
+    println!(
+        "closest arm joint to a stop {:.4} rad, near a stop for {} s",
+        s.min_joint_stop_margin_rad, s.near_joint_stop_s
+    );
+    assert!(
+        (s.min_joint_stop_margin_rad - 0.201).abs() < 0.02,
+        "{}",
+        s.min_joint_stop_margin_rad
+    );
+    assert!(s.near_joint_stop_s == 0.0);
     assert!(!s.fallen && s.non_finite_commands == 0);
 }
 

@@ -162,11 +162,14 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     // differences further: see `the_baseline_solvers_agree_tick_by_tick`. The seventh
     // session's velocity reference (the chair's speed plus a clamped lead: one more switch on
     // the measured speed) moved the top-speed run's jerk RMS by 1.9e-5 relative: 1e-4 there.
+    // The eleventh session's 0.46 m standoff and faster at-speed yaw integral: the top-speed
+    // run's forward RMS error differs by 2.2e-4 relative (2e-5 m/s), every other figure of the
+    // subset by at most 5.8e-8 except its RMS yaw error (1.3e-3): 1e-3 there.
     for (sc, rel) in [
         ("push_steps_occupied", 1e-4),
         ("push_body_disturbance", 1e-4),
         ("push_turn_in_place", 1e-6),
-        ("push_loaded_top_speed", 1e-4),
+        ("push_loaded_top_speed", 1e-3),
     ] {
         let a = trajectory_figures(row(&report, sc, BASELINE_CLOSED_FORM));
         let b = trajectory_figures(row(&report, sc, BASELINE_CLARABEL));

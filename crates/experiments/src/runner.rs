@@ -442,14 +442,8 @@ impl Runner {
         s.max_grasp_force_n = s
             .max_grasp_force_n
             .max(d.grasp_force_i_n[0].norm().max(d.grasp_force_i_n[1].norm()));
-        let bodies = self.sim.plant().model().bodies();
-        let mut margin = f64::INFINITY;
-        for arm in &ix.arm {
-            for &i in arm {
-                let b = &bodies[i];
-                margin = margin.min(st.q[i] - b.lower_rad).min(b.upper_rad - st.q[i]);
-            }
-        }
+        let [(_, left), (_, right)] = self.sim.plant().nearest_arm_stops(&st.q);
+        let margin = left.min(right);
         s.min_joint_stop_margin_rad = if self.step == 1 {
             margin
         } else {

@@ -8,7 +8,7 @@ use attendant_model::robot::Side;
 use nalgebra::{Matrix3, Matrix6xX, SMatrix, Vector3};
 
 use crate::SimError;
-use crate::plant::{NV, PlantIndex};
+use crate::plant::{NV, PlantIndex, nearest_arm_stops};
 
 /// A relaxed posture for an arm holding nothing (elbows bent, hands in front of the body).
 pub fn default_posture(_model: &MultibodyModel, _ix: &PlantIndex) -> [[f64; ARM_JOINTS]; 2] {
@@ -79,14 +79,8 @@ pub fn reach(
                     .clamp(b.lower_rad + margin, b.upper_rad - margin);
             }
         }
-        let mut sol = [0.0; ARM_JOINTS];
-        let mut stop_margin = f64::INFINITY;
-        for j in 0..ARM_JOINTS {
-            let i = ix.arm[s][j];
-            let b = &model.bodies()[i];
-            sol[j] = q[i];
-            stop_margin = stop_margin.min(q[i] - b.lower_rad).min(b.upper_rad - q[i]);
-        }
+        let sol: [f64; ARM_JOINTS] = ix.arm[s].map(|i| q[i]);
+        let stop_margin = nearest_arm_stops(model, ix, &q)[s].1;
         // among the seeds that reach the target, the posture farthest from a joint stop wins
         // (with the closest-residual rule the grasp sat 0.167 rad above the shoulder's −2° stop,
         // 0.201 with this one, and the stop's force reached the handles whenever the chair

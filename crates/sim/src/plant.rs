@@ -232,6 +232,39 @@ fn default_limit() -> urdf_rs::JointLimit {
     }
 }
 
+/// Distance of each arm joint in `q` from the nearer of its position stops (the URDF's
+/// `lower`/`upper`), rad, [left, right]; negative past a stop.
+pub fn arm_stop_margins_rad(
+    model: &MultibodyModel,
+    ix: &PlantIndex,
+    q: &[f64; NV],
+) -> [[f64; ARM_JOINTS]; 2] {
+    let bodies = model.bodies();
+    ix.arm.map(|arm| {
+        arm.map(|i| {
+            let b = &bodies[i];
+            (q[i] - b.lower_rad).min(b.upper_rad - q[i])
+        })
+    })
+}
+
+/// Per arm [left, right]: the joint (1-based) nearest its position stop and its distance from
+/// it, rad (negative past the stop) — the smallest of [`arm_stop_margins_rad`].
+pub fn nearest_arm_stops(
+    model: &MultibodyModel,
+    ix: &PlantIndex,
+    q: &[f64; NV],
+) -> [(usize, f64); 2] {
+    arm_stop_margins_rad(model, ix, q).map(|arm| {
+        arm.iter().enumerate().fold(
+            (0, f64::INFINITY),
+            |(j, m), (k, &d)| {
+                if d < m { (k + 1, d) } else { (j, m) }
+            },
+        )
+    })
+}
+
 impl Plant {
     /// Builds the plant; `chair` is `None` for a robot alone.
     pub fn new(
@@ -334,6 +367,11 @@ impl Plant {
     /// Lets go of (or grabs) the handles.
     pub fn set_grasped(&mut self, grasped: bool) {
         self.grasped = grasped && self.chair.is_some();
+    }
+
+    /// [`nearest_arm_stops`] of this plant's model.
+    pub fn nearest_arm_stops(&self, q: &[f64; NV]) -> [(usize, f64); 2] {
+        nearest_arm_stops(&self.model, &self.index, q)
     }
 
     /// Angle of the CoM of everything above the ball from the body axis, per plane [x, y], rad,

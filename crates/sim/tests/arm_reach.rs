@@ -97,15 +97,7 @@ fn best_reach(standoff_m: f64, beta_rad: f64, lean_back_rad: f64) -> [Reach; 2] 
                 q[i] = (q[i] + dq[j].clamp(-0.02, 0.02)).clamp(b.lower_rad, b.upper_rad);
             }
         }
-        let (mut stop_margin_rad, mut nearest_joint) = (f64::INFINITY, 0);
-        for j in 0..7 {
-            let b = &model.bodies()[ix.arm[s][j]];
-            let d = (q[ix.arm[s][j]] - b.lower_rad).min(b.upper_rad - q[ix.arm[s][j]]);
-            if d < stop_margin_rad {
-                stop_margin_rad = d;
-                nearest_joint = j + 1;
-            }
-        }
+        let (nearest_joint, stop_margin_rad) = plant.nearest_arm_stops(&q)[s];
         Reach {
             residual_m: residual,
             stop_margin_rad,

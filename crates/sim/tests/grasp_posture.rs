@@ -30,23 +30,13 @@ fn regression_the_grasp_posture_sat_next_to_the_shoulder_stop() {
         )
         .expect("sim");
         let plant = sim.plant();
-        let ix = plant.index();
         let st = sim.state();
         let d = plant.diagnostics();
         for s in 0..2 {
             // on the handle (to the body's equilibrium lean, set after the last reach: 0.5 mm)
             let gap = (d.handle_position_i_m[s] - d.ee_position_i_m[s]).norm();
             assert!(gap < 2e-3, "{chair} arm {s}: hand {gap} m from its handle");
-            let mut margin = f64::INFINITY;
-            let mut worst = 0;
-            for (j, &i) in ix.arm[s].iter().enumerate() {
-                let b = &plant.model().bodies()[i];
-                let m = (st.q[i] - b.lower_rad).min(b.upper_rad - st.q[i]);
-                if m < margin {
-                    margin = m;
-                    worst = j + 1;
-                }
-            }
+            let (worst, margin) = plant.nearest_arm_stops(&st.q)[s];
             println!("{chair} arm {s}: nearest stop j{worst}, {margin:.3} rad away");
             // measured 0.201 rad for every chair (j2); the closest-residual rule gave 0.166–0.167
             assert!(

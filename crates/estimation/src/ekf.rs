@@ -149,12 +149,31 @@ pub struct WheelchairEkfConfig {
     /// Factor on the covariance of φ at such a re-initialization (capped so that no variance
     /// exceeds its initial value), ≥ 1. Default 10.
     pub reinit_parameter_covariance_inflation: f64,
+    /// Fraction γ ∈ (0, 1] of the Kalman update applied to φ and φ_c while the mass 1σ is above
+    /// `partial_update_above_mass_relative_std` of m̂ (a partial-update filter: the φ rows of
+    /// the gain scaled by γ, the covariance by the Joseph form, which is exact for any gain).
+    /// Far from φ₀'s linearization point one full update can move m̂ by tens of kilograms on
+    /// a sensitivity `∂q̈/∂m = −q̈/m` evaluated at the old m̂ and collapse its variance with it;
+    /// a fraction lets the next ticks re-linearize on the way. Default 1 (the full EKF).
+    #[serde(default = "default_parameter_update_fraction")]
+    pub parameter_update_fraction: f64,
+    /// The partial update applies while `√P_mm / m̂` exceeds this. Default 0.05.
+    #[serde(default = "default_partial_update_above")]
+    pub partial_update_above_mass_relative_std: f64,
     /// Coulomb rolling resistance (our extension; off by default).
     #[serde(default)]
     pub coulomb: CoulombConfig,
 
     /// Input plausibility limits.
     pub limits: InputLimits,
+}
+
+fn default_parameter_update_fraction() -> f64 {
+    1.0
+}
+
+fn default_partial_update_above() -> f64 {
+    0.05
 }
 
 fn default_low_pass_below() -> f64 {
@@ -194,6 +213,8 @@ impl Default for WheelchairEkfConfig {
             innovation_gate: 30.0,
             max_consecutive_rejections: 10,
             reinit_parameter_covariance_inflation: 10.0,
+            parameter_update_fraction: default_parameter_update_fraction(),
+            partial_update_above_mass_relative_std: default_partial_update_above(),
             coulomb: CoulombConfig::default(),
             limits: InputLimits::default(),
         }
@@ -248,6 +269,16 @@ impl WheelchairEkfConfig {
             &self.parameter_random_walk_per_kg_per_sqrt_s,
         )?;
         positive("innovation_gate", self.innovation_gate)?;
+        if !(self.parameter_update_fraction > 0.0 && self.parameter_update_fraction <= 1.0) {
+            return Err(FieldError::new(
+                "parameter_update_fraction",
+                format!("must be in (0, 1], got {}", self.parameter_update_fraction),
+            ));
+        }
+        non_negative(
+            "partial_update_above_mass_relative_std",
+            self.partial_update_above_mass_relative_std,
+        )?;
         self.coulomb.validate()?;
 
         if self.max_consecutive_rejections == 0 {
@@ -781,7 +812,18 @@ impl WheelchairEkf {
         let pht: SMatrix<f64, EKF_STATE_DIM, 5> =
             self.p.fixed_view::<EKF_STATE_DIM, 5>(0, 0).into_owned();
         // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ
-        let k: SMatrix<f64, EKF_STATE_DIM, 5> = chol.solve(&pht.transpose()).transpose();
+        let mut k: SMatrix<f64, EKF_STATE_DIM, 5> = chol.solve(&pht.transpose()).transpose();
+        let gamma_phi = self.cfg.parameter_update_fraction;
+        if gamma_phi < 1.0
+            && mass_relative_std(self.x[5], self.p[(5, 5)])
+                > self.cfg.partial_update_above_mass_relative_std
+        {
+            for r in 5..EKF_STATE_DIM {
+                for c in 0..5 {
+                    k[(r, c)] *= gamma_phi;
+                }
+            }
+        }
         let x_new = self.x + k * nu;
         let mut ikh = EkfMatrix::identity();
         for r in 0..EKF_STATE_DIM {

@@ -57,6 +57,15 @@ pub struct IdentificationConfig {
     /// Default true (no effect when the samples carry the current time).
     #[serde(default = "yes")]
     pub align_wrench_to_tracker: bool,
+    /// A looser gate for an estimate *lighter* than the mass the controller has now (the last
+    /// published, φ₀'s 60 kg at the start): publishing it can only lower the force the
+    /// controller pushes with, while a heavier one must pass `publish_mass_relative_std`.
+    /// Measured: with the partial update of docs/estimation.md §2 the 11.8 kg chair's estimate
+    /// is within 10 % at a 1σ of 6–10 % while the strict gate still holds φ₀, and a 0.2 m/s
+    /// step pushed with 60 kg meanwhile peaked at 0.33–0.41 m/s. Must be ≥
+    /// `publish_mass_relative_std`. Default `None` (off: one gate for both).
+    #[serde(default)]
+    pub publish_lighter_mass_relative_std: Option<f64>,
 }
 
 fn yes() -> bool {
@@ -76,11 +85,27 @@ impl Default for IdentificationConfig {
             rls: WheelchairRlsConfig::default(),
             publish_mass_relative_std: 0.05,
             align_wrench_to_tracker: true,
+            publish_lighter_mass_relative_std: None,
         }
     }
 }
 
 impl IdentificationConfig {
+    /// Whether an estimate of mass `estimate_mass_kg` with the mass 1σ `rel_std` × m̂ reaches a
+    /// controller that has `controller_mass_kg` now: within `publish_mass_relative_std`, or
+    /// lighter and within `publish_lighter_mass_relative_std`. NaN never passes.
+    pub fn publication_open(
+        &self,
+        rel_std: f64,
+        estimate_mass_kg: f64,
+        controller_mass_kg: f64,
+    ) -> bool {
+        let passes = |gate: f64| !rel_std.is_nan() && rel_std <= gate;
+        passes(self.publish_mass_relative_std)
+            || (estimate_mass_kg < controller_mass_kg
+                && self.publish_lighter_mass_relative_std.is_some_and(passes))
+    }
+
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> Result<(), FieldError> {
         self.wrench.validate()?;
@@ -91,6 +116,17 @@ impl IdentificationConfig {
                 "publish_mass_relative_std",
                 format!("must be > 0, got {}", self.publish_mass_relative_std),
             ));
+        }
+        if let Some(lighter) = self.publish_lighter_mass_relative_std {
+            if lighter.is_nan() || lighter < self.publish_mass_relative_std {
+                return Err(FieldError::new(
+                    "publish_lighter_mass_relative_std",
+                    format!(
+                        "must be ≥ publish_mass_relative_std ({}), got {lighter}",
+                        self.publish_mass_relative_std
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -115,7 +151,8 @@ pub struct IdentificationOutput {
     /// √P_mm / m̂ of the EKF (0 for the RLS).
     pub mass_relative_std: f64,
     /// The parameters for the controller: `Some` when the estimate is physical and passed the
-    /// gate, `None` to keep the last ones.
+    /// gate (the looser one of [`IdentificationConfig::publish_lighter_mass_relative_std`] if it
+    /// is lighter than the controller's current mass), `None` to keep the last ones.
     pub published: Option<InertialParameters>,
 }
 
@@ -135,6 +172,8 @@ pub struct ChairIdentification {
     history_degraded: [bool; WRENCH_DELAY_CAPACITY],
     history_head: usize,
     history_len: usize,
+    /// The mass the controller has: the last published, φ₀'s before, kg.
+    controller_mass_kg: f64,
 }
 
 impl ChairIdentification {
@@ -170,6 +209,7 @@ impl ChairIdentification {
             history_degraded: [false; WRENCH_DELAY_CAPACITY],
             history_head: 0,
             history_len: 0,
+            controller_mass_kg: initial[0],
             last: IdentificationOutput {
                 wrench_w: [0.0; 2],
                 wrench_degraded: false,
@@ -265,14 +305,45 @@ impl ChairIdentification {
             Estimator::Rls(r) => (r.step(&input, dt_s).parameters.phi, 0.0),
         };
         let estimate = InertialParameters::from_vector(&Vector5::from(phi));
-        let gated = rel_std.is_nan() || rel_std > self.cfg.publish_mass_relative_std;
+        let open = self
+            .cfg
+            .publication_open(rel_std, estimate.mass_kg, self.controller_mass_kg);
+        let published = (open && estimate.is_physical()).then_some(estimate);
+        if let Some(p) = published {
+            self.controller_mass_kg = p.mass_kg;
+        }
         self.last = IdentificationOutput {
             wrench_w: [g[0], g[1]],
             wrench_degraded: degraded,
             estimate,
             mass_relative_std: rel_std,
-            published: (!gated && estimate.is_physical()).then_some(estimate),
+            published,
         };
         self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lighter_estimate_passes_the_looser_gate_and_a_heavier_one_does_not() {
+        let cfg = IdentificationConfig {
+            publish_mass_relative_std: 0.05,
+            publish_lighter_mass_relative_std: Some(0.15),
+            ..Default::default()
+        };
+        // the empty chair at 1.4 s: 12 ± 1.2 kg against φ₀'s 60 kg
+        assert!(cfg.publication_open(0.10, 12.0, 60.0));
+        // the occupied chair during the pull: 104 ± 10 kg, heavier than 60: strict gate
+        assert!(!cfg.publication_open(0.10, 104.0, 60.0));
+        assert!(cfg.publication_open(0.05, 104.0, 60.0));
+        assert!(!cfg.publication_open(0.16, 12.0, 60.0));
+        assert!(!cfg.publication_open(f64::NAN, 12.0, 60.0));
+        // none: one gate
+        let strict = IdentificationConfig::default();
+        assert!(!strict.publication_open(0.10, 12.0, 60.0));
+        assert!(strict.publication_open(0.05, 12.0, 60.0));
     }
 }

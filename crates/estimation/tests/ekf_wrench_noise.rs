@@ -1,5 +1,6 @@
 //! What the EKF does with an imperfect wrench: the parameter Jacobian evaluated with a low-pass
-//! of the earlier ticks' wrenches (errors in variables), and a wrench flagged degraded. The truth
+//! of the earlier ticks' wrenches (errors in variables), a wrench flagged degraded, and the
+//! first identification far from φ₀ (the partial update). The truth
 //! here is written out by hand (a chair going straight with p_y = 0: m v̇ = Γ_x − 2σv), not the
 //! model crate's dynamics.
 #![allow(missing_docs)]
@@ -289,4 +290,83 @@ fn a_wrench_flagged_degraded_keeps_its_bias_out_of_the_mass() {
         (flagged - MASS_KG).abs() < 0.25 * (unflagged - MASS_KG).abs(),
         "flagged m̂ {flagged} kg, unflagged {unflagged} kg (truth {MASS_KG})"
     );
+}
+
+/// The first identification far from φ₀ (60 ± 30 kg, the runner's prior) of the 11.8 kg chair:
+/// at rest 1 s, pulled back with 8 N for 0.3 s (the ballbot's non-minimum-phase start), pushed
+/// with 30 N for 0.25 s, then held at its rolling speed. Returns per tick (t, m̂, 1σ) and the
+/// largest |m̂ − m| / σ after the pull begins.
+fn first_identification(fraction: f64, seed: u64) -> (Vec<(f64, f64, f64)>, f64) {
+    let cfg = WheelchairEkfConfig {
+        initial_parameter_std: [30.0, 15.0, 15.0, 30.0, 1.0],
+        wrench_sampling: WrenchSampling::IntervalMean,
+        parameter_update_fraction: fraction,
+        ..Default::default()
+    };
+    let mut e = WheelchairEkf::new(cfg).expect("ekf");
+    let mut g = Gauss::new(500 + seed);
+    let mut truth = Straight {
+        t: 0.0,
+        x_m: 0.0,
+        v_m_s: 0.0,
+    };
+    let force = |t: f64| match t {
+        t if t < 1.0 => 0.0,
+        t if t < 1.3 => -8.0,
+        t if t < 1.55 => 30.0,
+        _ => 2.0 * SIGMA_N_S_PER_M * 0.2,
+    };
+    let mut trace = Vec::new();
+    let mut worst: f64 = 0.0;
+    for _ in 0..320 {
+        let t = truth.t;
+        let input = ChairInput {
+            force_x_w_n: force(t) + 0.3 * g.sample(),
+            moment_z_n_m: 0.0,
+            tracking: Some(truth.sample(&mut g)),
+            wrench_degraded: false,
+        };
+        let o = e.step(&input, DT);
+        truth.advance(force);
+        let (m, sd) = (o.parameters.mass_kg, o.covariance_diagonal[5].sqrt());
+        trace.push((truth.t, m, sd));
+        if truth.t > 1.0 {
+            worst = worst.max((m - MASS_KG).abs() / sd);
+        }
+    }
+    (trace, worst)
+}
+
+/// The full EKF linearizes `∂q̈/∂m = −q̈/m` at the old m̂: starting 48 kg off, the pull moves
+/// m̂ by tens of kilograms in a few ticks and the variance collapses with it (measured: 9.4 ±
+/// 0.28 kg at 1.3 s, 8.5σ off; the closed loop's seed 21 published 7.3 kg at a 1σ of 4.6 % and
+/// then gated the push out). Half the update per tick (`parameter_update_fraction` 0.5, the
+/// Joseph form keeping P the covariance of that gain) re-linearizes on the way: within 2.3σ
+/// throughout, and within 0.1 kg at 3 s where the full filter is still 0.1–0.3 kg low.
+#[test]
+fn a_partial_update_keeps_the_first_identification_consistent() {
+    for seed in 0..3 {
+        let (full, worst_full) = first_identification(1.0, seed);
+        let (part, worst_part) = first_identification(0.5, seed);
+        let at = |tr: &[(f64, f64, f64)], t: f64| *tr.iter().find(|r| r.0 >= t).expect("t");
+        let (end_full, end_part) = (at(&full, 3.0), at(&part, 3.0));
+        eprintln!(
+            "seed {seed}: full EKF worst |m̂ − m|/σ {worst_full:.1}, (t, m̂, σ) at 1.3 s {:.3?}, 3 s {end_full:.3?}; γ 0.5: {worst_part:.1}, {:.3?}, {end_part:.3?}",
+            at(&full, 1.3),
+            at(&part, 1.3),
+        );
+        assert!(
+            worst_full > 4.0,
+            "seed {seed}: the full EKF stayed within {worst_full:.1}σ (the mechanism is gone?)"
+        );
+        assert!(
+            worst_part < 3.0,
+            "seed {seed}: partial update {worst_part:.1}σ off at worst"
+        );
+        assert!(
+            (end_part.1 - MASS_KG).abs() < 0.1,
+            "seed {seed}: m̂ {:.3} kg at 3 s",
+            end_part.1
+        );
+    }
 }

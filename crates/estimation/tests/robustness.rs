@@ -397,6 +397,25 @@ fn configs_name_the_offending_field() {
         WheelchairEkf::new(e).err().map(field),
         Some("coulomb.max_coefficient".into())
     );
+    for bad in [0.0, -0.5, 1.5, f64::NAN] {
+        let e = WheelchairEkfConfig {
+            parameter_update_fraction: bad,
+            ..Default::default()
+        };
+        assert_eq!(
+            WheelchairEkf::new(e).err().map(field),
+            Some("parameter_update_fraction".into()),
+            "γ = {bad}"
+        );
+    }
+    let e = WheelchairEkfConfig {
+        partial_update_above_mass_relative_std: f64::NAN,
+        ..Default::default()
+    };
+    assert_eq!(
+        WheelchairEkf::new(e).err().map(field),
+        Some("partial_update_above_mass_relative_std".into())
+    );
     let r = WheelchairRlsConfig {
         forgetting_factor: 1.5,
         ..Default::default()
@@ -419,6 +438,17 @@ fn configs_name_the_offending_field() {
         id.validate().map_err(|e| e.field),
         Err("publish_mass_relative_std".into())
     );
+    for bad in [0.04, f64::NAN] {
+        let id = attendant_estimation::IdentificationConfig {
+            publish_lighter_mass_relative_std: Some(bad),
+            ..Default::default()
+        };
+        assert_eq!(
+            id.validate().map_err(|e| e.field),
+            Err("publish_lighter_mass_relative_std".into()),
+            "{bad}"
+        );
+    }
     let mut id = attendant_estimation::IdentificationConfig::default();
     id.ekf.coulomb.smoothing_m_s = -1.0;
     assert_eq!(

@@ -273,6 +273,13 @@ fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
 /// within 10 % (`None`: still leaving it after 29 s), the steady mass error (mean |m̂ − m| from
 /// 25 s, kg) and whether the robot fell.
 fn steps_mass(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool) {
+    let (within, err, fallen, _) = steps_mass_and_peak(v, chair, seed);
+    (within, err, fallen)
+}
+
+/// As [`steps_mass`], also the chair's peak forward speed over the first step (1–10 s; the
+/// command is 0.2 m/s): what pushing with φ₀ until the first publication costs.
+fn steps_mass_and_peak(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool, f64) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
@@ -294,7 +301,39 @@ fn steps_mass(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool) {
     sc.file.seed = seed;
     let (s, summary) = attendant_experiments::paper::record(&sc).expect("run");
     let (within, err) = mass_band_metrics(&s.mass, m);
-    (within, err, summary.fallen)
+    let peak = s
+        .speed
+        .iter()
+        .filter(|(t, _)| (1.0..10.0).contains(t))
+        .map(|&(_, v)| v)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (within, err, summary.fallen, peak)
+}
+
+/// Regression (twelfth session): with the robot 0.46 m behind the axle, the experiments'
+/// seed 21 read the empty chair's backward pull as 7.3 kg at a 1σ of 4.6 % (truth 11.8), the
+/// push that followed was gated out as implausible, and the estimate stayed low until the stop:
+/// within 10 % only from 24.9 s (baseline) and 20.9 s (constrained), against the paper's 13.4 s.
+/// Far from φ₀ the EKF's parameters now take half of each update
+/// (`WheelchairEkfConfig::parameter_update_fraction`), and an estimate lighter than what the
+/// controller has is published at a 15 % 1σ (`publish_lighter_mass_relative_std`).
+#[test]
+fn regression_the_empty_chairs_first_push_was_read_light_and_held_seed_21() {
+    for v in &Variant::ALL[..2] {
+        let (within, err, fallen, peak) = steps_mass_and_peak(*v, "empty", 21);
+        eprintln!(
+            "{}, empty, seed 21: within 10 % from {within:?} s, steady error {err:.2} kg, first-step peak {peak:.3} m/s",
+            v.name()
+        );
+        assert!(!fallen);
+        assert!(
+            within.is_some_and(|t| t <= 13.4),
+            "{}: within 10 % from {within:?} s (paper 13.4 s)",
+            v.name()
+        );
+        // the earlier publication must not buy that with an overshoot (0.2 m/s commanded)
+        assert!(peak < 0.23, "{}: first-step peak {peak:.3} m/s", v.name());
+    }
 }
 
 /// Regression (tenth session): while the empty chair cruised, m̂ rose steadily (seed 1,
@@ -366,7 +405,8 @@ fn regression_a_damped_arm_at_the_stop_read_as_a_lighter_occupied_chair() {
 /// 20 s, a reverse turn at 0.3 m/s from 24 s), seeds 1–12 and 21: how many runs stay within 10 %
 /// of the true mass sooner than the paper (13.4 s empty, 10.2 s occupied), the median of that
 /// time (a run still leaving the band after 29 s counts as never), and the mean steady error
-/// (mean |m̂ − m| from 25 s). Asserts what holds for every formulation: no fall, and a mean
+/// (mean |m̂ − m| from 25 s), and the first step's peak speed (the cost of a late first
+/// publication, pushed with φ₀'s 60 kg meanwhile). Asserts what holds for every formulation: no fall, and a mean
 /// steady error below the paper's (1.1 kg empty, 3.2 kg occupied).
 /// `cargo test --release -p attendant-experiments --test identification_runs identification_statistics -- --ignored --nocapture`
 #[test]
@@ -382,7 +422,7 @@ fn identification_statistics_over_13_seeds() {
         }
     }
     let run = |(v, chair, seed): (Variant, &'static str, u64)| {
-        let (within, err, fallen) = steps_mass(v, chair, seed);
+        let (within, err, fallen, peak) = steps_mass_and_peak(v, chair, seed);
         // still leaving the band after 29 s: never
         (
             v.name(),
@@ -391,6 +431,7 @@ fn identification_statistics_over_13_seeds() {
             within.unwrap_or(f64::INFINITY),
             err,
             fallen,
+            peak,
         )
     };
     let results: Vec<_> = std::thread::scope(|sc| {
@@ -424,6 +465,14 @@ fn identification_statistics_over_13_seeds() {
             let beat = rs.iter().filter(|r| r.3 <= paper_s).count();
             let mean = rs.iter().map(|r| r.4).sum::<f64>() / rs.len() as f64;
             let worst = rs.iter().map(|r| r.4).fold(0.0, f64::max);
+            let mut peaks: Vec<f64> = rs.iter().map(|r| r.6).collect();
+            peaks.sort_by(f64::total_cmp);
+            eprintln!(
+                "{} {chair}: first-step peak speed median {:.3} max {:.3} m/s (0.2 commanded)",
+                v.name(),
+                peaks[peaks.len() / 2],
+                peaks[peaks.len() - 1]
+            );
             eprintln!(
                 "{} {chair}: within 10 % sooner than the paper's {paper_s} s in {beat} / {}; median {:.2} s; mean steady error {mean:.2} kg (worst {worst:.2}); per seed (s, kg) {:?}",
                 v.name(),

@@ -268,20 +268,26 @@ pub fn steps_segments(omega_rad_s: f64) -> Vec<Segment> {
     ]
 }
 
+/// The time from which the estimate of a 30 s steps run stays within `band` (a fraction) of the
+/// true mass `mass_kg`, s; `None` if it still leaves the band after 29 s.
+pub fn mass_band_entry_s(mass: &[(f64, f64)], mass_kg: f64, band: f64) -> Option<f64> {
+    let out = mass
+        .iter()
+        .rev()
+        .find(|(_, m)| ((m - mass_kg) / mass_kg).abs() > band)
+        .map(|x| x.0);
+    match out {
+        None => Some(0.0),
+        Some(t) if t < 29.0 => Some(t),
+        Some(_) => None,
+    }
+}
+
 /// The online-mass figures of a 30 s steps run against the true mass `mass_kg`: the time from
 /// which the estimate stays within 10 % (`None` if it still leaves the band after 29 s) and the
 /// mean |m̂ − m| from 25 s (the steady-state error), s and kg.
 pub fn mass_band_metrics(mass: &[(f64, f64)], mass_kg: f64) -> (Option<f64>, f64) {
-    let out = mass
-        .iter()
-        .rev()
-        .find(|(_, m)| ((m - mass_kg) / mass_kg).abs() > 0.1)
-        .map(|x| x.0);
-    let within = match out {
-        None => Some(0.0),
-        Some(t) if t < 29.0 => Some(t),
-        Some(_) => None,
-    };
+    let within = mass_band_entry_s(mass, mass_kg, 0.1);
     let tail: Vec<f64> = mass
         .iter()
         .filter(|x| x.0 >= 25.0)
@@ -378,6 +384,15 @@ pub fn run_all(
                     "time to stay within 10 %",
                     conv,
                     Some(paper_conv),
+                    "s",
+                ));
+                // the aim: within 5 % in at most 5 s (the paper gives no such figure)
+                rows.push(row(
+                    &e,
+                    v,
+                    "time to stay within 5 %",
+                    mass_band_entry_s(&s.mass, mass, 0.05),
+                    None,
                     "s",
                 ));
                 rows.push(row(

@@ -3,7 +3,8 @@
 #![allow(missing_docs)]
 
 use attendant_experiments::paper::{
-    Variant, mass_band_metrics, pushing_scenario, seg, step_metrics, steps_segments,
+    Variant, mass_band_entry_s, mass_band_metrics, pushing_scenario, seg, step_metrics,
+    steps_segments,
 };
 use attendant_experiments::runner::Runner;
 use attendant_experiments::scenario::{ParameterSource, Scenario};
@@ -273,13 +274,26 @@ fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
 /// within 10 % (`None`: still leaving it after 29 s), the steady mass error (mean |m̂ − m| from
 /// 25 s, kg) and whether the robot fell.
 fn steps_mass(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool) {
-    let (within, err, fallen, _) = steps_mass_and_peak(v, chair, seed);
-    (within, err, fallen)
+    let r = steps_mass_and_peak(v, chair, seed);
+    (r.within_s, r.steady_error_kg, r.fallen)
+}
+
+/// One steps run's identification figures.
+struct StepsRun {
+    /// From when m̂ stays within 10 % of the truth, s (`None`: still leaving after 29 s).
+    within_s: Option<f64>,
+    /// The same for 5 % (the aim: within 5 % in at most 5 s).
+    within_5_s: Option<f64>,
+    /// Mean |m̂ − m| from 25 s, kg.
+    steady_error_kg: f64,
+    fallen: bool,
+    /// The chair's peak forward speed over the first step, m/s.
+    first_peak_m_s: f64,
 }
 
 /// As [`steps_mass`], also the chair's peak forward speed over the first step (1–10 s; the
 /// command is 0.2 m/s): what pushing with φ₀ until the first publication costs.
-fn steps_mass_and_peak(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool, f64) {
+fn steps_mass_and_peak(v: Variant, chair: &str, seed: u64) -> StepsRun {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
@@ -307,7 +321,13 @@ fn steps_mass_and_peak(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64,
         .filter(|(t, _)| (1.0..10.0).contains(t))
         .map(|&(_, v)| v)
         .fold(f64::NEG_INFINITY, f64::max);
-    (within, err, summary.fallen, peak)
+    StepsRun {
+        within_s: within,
+        within_5_s: mass_band_entry_s(&s.mass, m, 0.05),
+        steady_error_kg: err,
+        fallen: summary.fallen,
+        first_peak_m_s: peak,
+    }
 }
 
 /// Regression (twelfth session): with the robot 0.46 m behind the axle, the experiments'
@@ -320,7 +340,13 @@ fn steps_mass_and_peak(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64,
 #[test]
 fn regression_the_empty_chairs_first_push_was_read_light_and_held_seed_21() {
     for v in &Variant::ALL[..2] {
-        let (within, err, fallen, peak) = steps_mass_and_peak(*v, "empty", 21);
+        let StepsRun {
+            within_s: within,
+            steady_error_kg: err,
+            fallen,
+            first_peak_m_s: peak,
+            ..
+        } = steps_mass_and_peak(*v, "empty", 21);
         eprintln!(
             "{}, empty, seed 21: within 10 % from {within:?} s, steady error {err:.2} kg, first-step peak {peak:.3} m/s",
             v.name()
@@ -422,16 +448,17 @@ fn identification_statistics_over_13_seeds() {
         }
     }
     let run = |(v, chair, seed): (Variant, &'static str, u64)| {
-        let (within, err, fallen, peak) = steps_mass_and_peak(v, chair, seed);
+        let r = steps_mass_and_peak(v, chair, seed);
         // still leaving the band after 29 s: never
         (
             v.name(),
             chair,
             seed,
-            within.unwrap_or(f64::INFINITY),
-            err,
-            fallen,
-            peak,
+            r.within_s.unwrap_or(f64::INFINITY),
+            r.steady_error_kg,
+            r.fallen,
+            r.first_peak_m_s,
+            r.within_5_s.unwrap_or(f64::INFINITY),
         )
     };
     let results: Vec<_> = std::thread::scope(|sc| {
@@ -467,11 +494,16 @@ fn identification_statistics_over_13_seeds() {
             let worst = rs.iter().map(|r| r.4).fold(0.0, f64::max);
             let mut peaks: Vec<f64> = rs.iter().map(|r| r.6).collect();
             peaks.sort_by(f64::total_cmp);
+            let mut within_5: Vec<f64> = rs.iter().map(|r| r.7).collect();
+            within_5.sort_by(f64::total_cmp);
             eprintln!(
-                "{} {chair}: first-step peak speed median {:.3} max {:.3} m/s (0.2 commanded)",
+                "{} {chair}: first-step peak speed median {:.3} max {:.3} m/s (0.2 commanded); within 5 % by 5 s in {} / {} (median {:.2} s)",
                 v.name(),
                 peaks[peaks.len() / 2],
-                peaks[peaks.len() - 1]
+                peaks[peaks.len() - 1],
+                within_5.iter().filter(|&&t| t <= 5.0).count(),
+                rs.len(),
+                within_5[within_5.len() / 2]
             );
             eprintln!(
                 "{} {chair}: within 10 % sooner than the paper's {paper_s} s in {beat} / {}; median {:.2} s; mean steady error {mean:.2} kg (worst {worst:.2}); per seed (s, kg) {:?}",

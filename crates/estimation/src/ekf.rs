@@ -18,7 +18,9 @@
 //! The Jacobian `F = ∂x_{k+1}/∂x_k` is the exact derivative of that discrete map, using
 //! `∂q̈/∂φ = −M⁻¹ Y(q̇, q̈)` (the regressor of `attendant_model::wheelchair::regressor`).
 //! Measurement: a tracker sample `z = [X, Y, θ, v, ω]` (H = [I₅ 0]), θ residual wrapped,
-//! rejected by a Mahalanobis gate `νᵀ S⁻¹ ν > innovation_gate`. After every update φ is
+//! rejected by a Mahalanobis gate `νᵀ S⁻¹ ν > innovation_gate`. While the mass 1σ is large the
+//! φ rows of the gain may be scaled by `parameter_update_fraction` (a partial update; the
+//! covariance by the Joseph form, exact for any gain). After every update φ is
 //! projected onto the physical set ([`crate::physical::project`]).
 
 use attendant_interface::ChairTracking;

@@ -274,11 +274,12 @@ fn regression_viscous_term_absorbed_the_empty_chairs_rolling_resistance() {
 /// within 10 % (`None`: still leaving it after 29 s), the steady mass error (mean |m̂ − m| from
 /// 25 s, kg) and whether the robot fell.
 fn steps_mass(v: Variant, chair: &str, seed: u64) -> (Option<f64>, f64, bool) {
-    let r = steps_mass_and_peak(v, chair, seed);
+    let r = steps_run(v, chair, seed);
     (r.within_s, r.steady_error_kg, r.fallen)
 }
 
 /// One steps run's identification figures.
+#[derive(Debug, Clone, Copy)]
 struct StepsRun {
     /// From when m̂ stays within 10 % of the truth, s (`None`: still leaving after 29 s).
     within_s: Option<f64>,
@@ -291,9 +292,10 @@ struct StepsRun {
     first_peak_m_s: f64,
 }
 
-/// As [`steps_mass`], also the chair's peak forward speed over the first step (1–10 s; the
-/// command is 0.2 m/s): what pushing with φ₀ until the first publication costs.
-fn steps_mass_and_peak(v: Variant, chair: &str, seed: u64) -> StepsRun {
+/// The steps run of [`steps_mass`] with all its figures: also the 5 % band and the chair's peak
+/// forward speed over the first step (1–10 s; the command is 0.2 m/s), what pushing with φ₀
+/// until the first publication costs.
+fn steps_run(v: Variant, chair: &str, seed: u64) -> StepsRun {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let template =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("template");
@@ -346,7 +348,7 @@ fn regression_the_empty_chairs_first_push_was_read_light_and_held_seed_21() {
             fallen,
             first_peak_m_s: peak,
             ..
-        } = steps_mass_and_peak(*v, "empty", 21);
+        } = steps_run(*v, "empty", 21);
         eprintln!(
             "{}, empty, seed 21: within 10 % from {within:?} s, steady error {err:.2} kg, first-step peak {peak:.3} m/s",
             v.name()
@@ -448,18 +450,7 @@ fn identification_statistics_over_13_seeds() {
         }
     }
     let run = |(v, chair, seed): (Variant, &'static str, u64)| {
-        let r = steps_mass_and_peak(v, chair, seed);
-        // still leaving the band after 29 s: never
-        (
-            v.name(),
-            chair,
-            seed,
-            r.within_s.unwrap_or(f64::INFINITY),
-            r.steady_error_kg,
-            r.fallen,
-            r.first_peak_m_s,
-            r.within_5_s.unwrap_or(f64::INFINITY),
-        )
+        (v.name(), chair, seed, steps_run(v, chair, seed))
     };
     let results: Vec<_> = std::thread::scope(|sc| {
         let run = &run;
@@ -487,14 +478,19 @@ fn identification_statistics_over_13_seeds() {
                 .filter(|r| r.0 == v.name() && r.1 == chair)
                 .collect();
             rs.sort_by_key(|r| r.2);
-            let mut times: Vec<f64> = rs.iter().map(|r| r.3).collect();
+            // still leaving the band after 29 s: never
+            let within = |r: &StepsRun| r.within_s.unwrap_or(f64::INFINITY);
+            let mut times: Vec<f64> = rs.iter().map(|r| within(&r.3)).collect();
             times.sort_by(f64::total_cmp);
-            let beat = rs.iter().filter(|r| r.3 <= paper_s).count();
-            let mean = rs.iter().map(|r| r.4).sum::<f64>() / rs.len() as f64;
-            let worst = rs.iter().map(|r| r.4).fold(0.0, f64::max);
-            let mut peaks: Vec<f64> = rs.iter().map(|r| r.6).collect();
+            let beat = rs.iter().filter(|r| within(&r.3) <= paper_s).count();
+            let mean = rs.iter().map(|r| r.3.steady_error_kg).sum::<f64>() / rs.len() as f64;
+            let worst = rs.iter().map(|r| r.3.steady_error_kg).fold(0.0, f64::max);
+            let mut peaks: Vec<f64> = rs.iter().map(|r| r.3.first_peak_m_s).collect();
             peaks.sort_by(f64::total_cmp);
-            let mut within_5: Vec<f64> = rs.iter().map(|r| r.7).collect();
+            let mut within_5: Vec<f64> = rs
+                .iter()
+                .map(|r| r.3.within_5_s.unwrap_or(f64::INFINITY))
+                .collect();
             within_5.sort_by(f64::total_cmp);
             eprintln!(
                 "{} {chair}: first-step peak speed median {:.3} max {:.3} m/s (0.2 commanded); within 5 % by 5 s in {} / {} (median {:.2} s)",
@@ -513,12 +509,16 @@ fn identification_statistics_over_13_seeds() {
                 rs.iter()
                     .map(|r| (
                         r.2,
-                        (r.3 * 10.0).round() / 10.0,
-                        (r.4 * 100.0).round() / 100.0
+                        (within(&r.3) * 10.0).round() / 10.0,
+                        (r.3.steady_error_kg * 100.0).round() / 100.0
                     ))
                     .collect::<Vec<_>>()
             );
-            assert!(rs.iter().all(|r| !r.5), "{} {chair}: a run fell", v.name());
+            assert!(
+                rs.iter().all(|r| !r.3.fallen),
+                "{} {chair}: a run fell",
+                v.name()
+            );
             assert!(
                 mean < paper_kg,
                 "{} {chair}: mean steady error {mean} kg (paper {paper_kg})",

@@ -140,6 +140,19 @@ pub struct PushingControllerConfig {
     /// integral learned at speed wound the in-place turn down (docs/pushing.md). Default off.
     #[serde(default)]
     pub yaw_integral_per_regime: bool,
+    /// Splits the at-speed yaw integral into a straight-line part θ₀ and a part θ₁ per unit of
+    /// commanded turn rate, ω_ref (rad/s) being that unit; 0 = off (one at-speed integral).
+    /// The at-speed yaw term becomes `K_i (θ₀ + θ₁ ω_cmd/ω_ref)`; θ₀ learns
+    /// `(1 − min(|ω_cmd|/ω_ref, 1)) e` (while driving straight), θ₁ learns `(ω_cmd/ω_ref) e`
+    /// (the gradient of its regressor, e the yaw-rate error). Both regimes miss different yaw
+    /// moments: in a turn the model's `m p_x v ω` and bearing friction (odd in ω), straight a
+    /// lateral CoM offset or an uneven rolling resistance. With one integral the turn's value
+    /// was carried into the straight restart after the stop — a yaw-moment demand of −0.35 N·m
+    /// with ω = 0 commanded, whose lateral lean swung the body off the chair (Fig. 5's hand
+    /// mismatch) — and each turn had to unlearn the last one's opposite sign.
+    /// Typical 0.1–0.3 when on. Default 0. docs/pushing.md.
+    #[serde(default)]
+    pub yaw_integral_turn_rate_rad_s: f64,
     /// Conditional integration of the velocity integral per axis [forward, yaw] (shipped for the
     /// quasi-static formulations; off for the MPC, whose integral is its disturbance estimate):
     /// an error is not integrated while the last tick's planned wrench fell
@@ -241,6 +254,10 @@ impl PushingControllerConfig {
             self.heading_bearing_time_constant_s,
         )?;
         non_negative("heading_bearing_band_rad", self.heading_bearing_band_rad)?;
+        non_negative(
+            "yaw_integral_turn_rate_rad_s",
+            self.yaw_integral_turn_rate_rad_s,
+        )?;
         for k in 0..2 {
             non_negative(
                 &format!("anti_windup_shortfall[{k}]"),
@@ -461,6 +478,8 @@ pub struct PushingController {
     velocity_integral: [f64; 2],
     /// The yaw integral learned while turning in place (`yaw_integral_per_regime`).
     yaw_integral_in_place: f64,
+    /// The at-speed yaw integral's part per unit turn rate θ₁ (`yaw_integral_turn_rate_rad_s`).
+    yaw_integral_turn: f64,
     out: PushingControllerOutput,
     lean_observer: Option<LeanObserver>,
 }
@@ -613,6 +632,7 @@ impl PushingController {
             params: initial_params,
             velocity_integral: [0.0; 2],
             yaw_integral_in_place: 0.0,
+            yaw_integral_turn: 0.0,
             out: PushingControllerOutput::default(),
             lean_observer,
         })
@@ -721,10 +741,24 @@ impl PushingController {
                     self.yaw_integral_in_place =
                         (self.yaw_integral_in_place + f * e * dt).clamp(-lim, lim);
                 }
+                // the at-speed yaw integral split by the commanded turn rate: θ₀ learns while
+                // straight, θ₁ in proportion to ω_cmd/ω_ref (its regressor)
+                let w_ref = self.cfg.yaw_integral_turn_rate_rad_s;
+                let (straight, turn) = if j == 1 && w_ref > 0.0 {
+                    let r = cmd.omega_rad_s / w_ref;
+                    (1.0 - r.abs().min(1.0), r)
+                } else {
+                    (1.0, 0.0)
+                };
                 self.velocity_integral[j] =
-                    (self.velocity_integral[j] + (1.0 - f) * e * dt).clamp(-lim, lim);
-                integral_term[j] = ki[j]
-                    * (f * self.yaw_integral_in_place + (1.0 - f) * self.velocity_integral[j]);
+                    (self.velocity_integral[j] + (1.0 - f) * straight * e * dt).clamp(-lim, lim);
+                let mut at_speed = self.velocity_integral[j];
+                if turn != 0.0 {
+                    self.yaw_integral_turn =
+                        (self.yaw_integral_turn + (1.0 - f) * turn * e * dt).clamp(-lim, lim);
+                    at_speed = (at_speed + turn * self.yaw_integral_turn).clamp(-lim, lim);
+                }
+                integral_term[j] = ki[j] * (f * self.yaw_integral_in_place + (1.0 - f) * at_speed);
             }
         }
         let accel_des = [

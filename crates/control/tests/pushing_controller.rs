@@ -485,6 +485,99 @@ fn the_yaw_error_trains_the_integral_of_its_regime() {
     }
 }
 
+/// `yaw_integral_turn_rate_rad_s`: the at-speed yaw integral has a straight-line part θ₀ and a
+/// part θ₁ per unit of commanded turn rate. What a turn teaches is not carried into the straight
+/// drive after it (with one integral the turn's value asked −0.35 N·m of the chair at the
+/// restart after each stop of Fig. 5's drive, and the hands' mismatch peaked at 2.1 cm), it
+/// returns mirrored in the opposite turn, and what straight driving teaches stays applied in a
+/// turn. A negative rate is refused.
+#[test]
+fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
+    for f in [FormulationKind::Baseline, FormulationKind::Constrained] {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let w_ref = c.config().yaw_integral_turn_rate_rad_s;
+        assert_eq!(w_ref, 0.1, "{f:?}: shipped value");
+        let build = |w: f64| {
+            let mut cfg = *c.config();
+            cfg.yaw_integral_turn_rate_rad_s = w;
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+        };
+        let tick = |c: &mut PushingController, k: usize, omega_cmd: f64, omega: f64| {
+            let mut i = input(0.01 * k as f64, 0.3, &chair);
+            i.chair.value.yaw_rate_rad_s = omega;
+            i.command = ShapedCommand {
+                v_m_s: 0.3,
+                omega_rad_s: omega_cmd,
+                ..Default::default()
+            };
+            c.step(&i, 0.01).demand[1]
+        };
+        let mut bad = *c.config();
+        bad.yaw_integral_turn_rate_rad_s = -0.1;
+        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("yaw_integral_turn_rate_rad_s"), "{f:?}: {err}");
+
+        // 2 s of a 0.2 rad/s turn at 0.3 m/s that the chair over-turns by 0.02 rad/s (or, with
+        // `omega_cmd` 0, 2 s straight with the chair drifting at −0.02 rad/s)
+        let trained = |w: f64, omega_cmd: f64| {
+            let mut c = build(w).expect("controller");
+            for k in 1..=200 {
+                let measured = if omega_cmd == 0.0 {
+                    -0.02
+                } else {
+                    1.1 * omega_cmd
+                };
+                tick(&mut c, k, omega_cmd, measured);
+            }
+            c
+        };
+        // each check is against a controller that has learned nothing
+        let fresh = |omega_cmd: f64| {
+            let mut c = build(w_ref).expect("fresh");
+            tick(&mut c, 201, omega_cmd, omega_cmd)
+        };
+        let after = |w: f64, taught: f64, omega_cmd: f64| {
+            let mut c = trained(w, taught);
+            tick(&mut c, 201, omega_cmd, omega_cmd) - fresh(omega_cmd)
+        };
+        let straight_split = after(w_ref, 0.2, 0.0);
+        let straight_single = after(0.0, 0.2, 0.0);
+        assert!(
+            straight_split.abs() < 1e-9,
+            "{f:?}: straight after the turn the split controller asks {straight_split} N·m more than an untrained one"
+        );
+        assert!(
+            straight_single < -0.05,
+            "{f:?}: one integral carries the turn's moment into the straight drive: {straight_single} N·m"
+        );
+        // the opposite turn gets the learned moment mirrored (odd in ω); the single integral
+        // carries it with the same sign
+        let plus = after(w_ref, 0.2, 0.2);
+        let minus = after(w_ref, 0.2, -0.2);
+        assert!(plus < -0.05, "{f:?}: the learned turn moment {plus} N·m");
+        assert!(
+            (plus + minus).abs() < 0.05 * plus.abs(),
+            "{f:?}: mirrored in the opposite turn: {plus} and {minus} N·m"
+        );
+        let single_minus = after(0.0, 0.2, -0.2);
+        assert!(
+            single_minus < -0.05,
+            "{f:?}: one integral: {single_minus} N·m"
+        );
+        // what straight driving teaches applies in a turn as well
+        let learned_straight = after(w_ref, 0.0, 0.0);
+        let learned_in_turn = after(w_ref, 0.0, 0.2);
+        assert!(learned_straight > 0.05, "{f:?}: {learned_straight} N·m");
+        assert!(
+            (learned_in_turn - learned_straight).abs() < 0.05 * learned_straight,
+            "{f:?}: the straight part in a turn {learned_in_turn} vs straight {learned_straight} N·m"
+        );
+    }
+}
+
 /// The balancer's forward ball-velocity reference is the chair's speed plus the command's lead
 /// over it, capped at `ball_velocity_lead_n_s / m` (m the chair mass the controller uses): a
 /// heavy chair caps how far the robot's velocity term drives it ahead of (or behind) the chair
@@ -839,13 +932,20 @@ fn beta_is_held_below_the_hold_speed_and_steers_above_it() {
 /// `heading_bearing_time_constant_s`: with τ > 0 the robot's heading reference advances by the
 /// commanded ω·dt and closes dt/τ of the rear-axle bearing within ± `heading_bearing_band_rad`,
 /// the part beyond the band at once; with τ = 0 (the quasi-static formulations' setting) it
-/// jumps to the bearing. Shipped τ = 1 s for the MPC only (docs/pushing.md).
+/// jumps to the bearing. Shipped τ = 1 s for every formulation (the MPC since the ninth
+/// session, the quasi-static ones since the thirteenth), the band 3° for the MPC and 1° for the
+/// quasi-static ones (docs/pushing.md).
 #[test]
 fn the_heading_reference_filters_the_bearing_within_its_band() {
     for f in FormulationKind::ALL {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        let shipped = if f == FormulationKind::Mpc { 1.0 } else { 0.0 };
-        assert_eq!(c.config().heading_bearing_time_constant_s, shipped, "{f:?}");
+        assert_eq!(c.config().heading_bearing_time_constant_s, 1.0, "{f:?}");
+        let band_deg = if f == FormulationKind::Mpc { 3.0 } else { 1.0 };
+        assert!(
+            (c.config().heading_bearing_band_rad - f64::to_radians(band_deg)).abs() < 1e-4,
+            "{f:?}: band {}",
+            c.config().heading_bearing_band_rad
+        );
         for tau in [0.0, 0.5] {
             let mut cfg = *c.config();
             cfg.heading_bearing_time_constant_s = tau;

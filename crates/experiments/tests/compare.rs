@@ -101,10 +101,13 @@ fn trajectory_figures(r: &CompareRow) -> Vec<(&'static str, f64)> {
             r.lean_rate_achieved_peak_rad_s,
         ),
     ];
-    for (name, s) in [("forward", r.forward_step), ("yaw", r.yaw_step)] {
+    for (t90, overshoot, s) in [
+        ("forward_t90_s", "forward_overshoot_pct", r.forward_step),
+        ("yaw_t90_s", "yaw_overshoot_pct", r.yaw_step),
+    ] {
         if let Some(s) = s {
-            v.push((name, s.t90_s.unwrap_or(-1.0)));
-            v.push((name, s.overshoot_pct));
+            v.push((t90, s.t90_s.unwrap_or(-1.0)));
+            v.push((overshoot, s.overshoot_pct));
         }
     }
     v
@@ -164,7 +167,10 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
     // the measured speed) moved the top-speed run's jerk RMS by 1.9e-5 relative: 1e-4 there.
     // The eleventh session's 0.46 m standoff and faster at-speed yaw integral: the top-speed
     // run's forward RMS error differs by 2.2e-4 relative (2e-5 m/s), every other figure of the
-    // subset by at most 5.8e-8 except its RMS yaw error (1.3e-3): 1e-3 there.
+    // subset by at most 5.8e-8 except its RMS yaw error (1.3e-3): 1e-3 there. The thirteenth
+    // session's heading filter (a 1° band switch on the measured bearing): the top-speed run's
+    // forward overshoot, 0.1 % of the step, differs by 1.8e-3 points (0.0960 / 0.0978 %, 1.8e-2
+    // relative), so an overshoot near zero is compared to 0.01 points.
     for (sc, rel) in [
         ("push_steps_occupied", 1e-4),
         ("push_body_disturbance", 1e-4),
@@ -189,8 +195,13 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
             } else {
                 rel
             };
+            let floor = if name.ends_with("_overshoot_pct") {
+                0.01
+            } else {
+                1e-12
+            };
             assert!(
-                (x - y).abs() <= rel * x.abs().max(y.abs()) + 1e-12,
+                (x - y).abs() <= rel * x.abs().max(y.abs()) + floor,
                 "{sc}: {name} closed form {x} vs Clarabel {y}"
             );
         }

@@ -45,7 +45,8 @@ fn random_pushing_runs_stay_within_their_limits() {
         }
         let mut passed = 0;
         let mut worst = (0.0_f64, 0_u64);
-        let mut ratios = [0.0_f64; 5];
+        // worst achieved / limit per constraint and the seed it came from
+        let mut ratios = [(0.0_f64, 0_u64); 5];
         let mut achieved_passed = 0;
         let mut achieved_failed = Vec::new();
         // per run that did not fall: worst arm force / limit, worst hand displacement / margin
@@ -79,20 +80,27 @@ fn random_pushing_runs_stay_within_their_limits() {
                     r.worst_workspace_ratio,
                     r.worst_arm_force_ratio,
                 ]) {
-                    *a = a.max(b);
+                    if b > a.0 {
+                        *a = (b, seed);
+                    }
                 }
             }
         }
         println!(
-            "{}: {passed}/{runs} passed; largest body lean {:.2}° (seed {}); achieved / limit, worst over the runs that did not fall: lean {:.2}, lean rate {:.2}, β {:.2}, end-effector displacement {:.2}, arm force {:.2}",
+            "{}: {passed}/{runs} passed; largest body lean {:.2}° (seed {}); achieved / limit, worst over the runs that did not fall (seed): lean {:.2} ({}), lean rate {:.2} ({}), β {:.2} ({}), end-effector displacement {:.2} ({}), arm force {:.2} ({})",
             v.name(),
             worst.0.to_degrees(),
             worst.1,
-            ratios[0],
-            ratios[1],
-            ratios[2],
-            ratios[3],
-            ratios[4]
+            ratios[0].0,
+            ratios[0].1,
+            ratios[1].0,
+            ratios[1].1,
+            ratios[2].0,
+            ratios[2].1,
+            ratios[3].0,
+            ratios[3].1,
+            ratios[4].0,
+            ratios[4].1
         );
         let tol = Tolerances::default();
         let limits = template.pushing.as_ref().expect("pushing").tuning;

@@ -38,8 +38,39 @@ fn lean_response_fit() {
             toml::from_str(&text).expect("parse");
         cfg.targets_lean_with_body
     };
+    // the fit's excitation is the constrained formulation's closed loop with the velocity gains
+    // the config was fitted with (feedback 1.0 /s, forward integral 0.5 /s²): the outer loop
+    // shapes the lean command's spectrum and a second-order lag does not explain the chair's
+    // reaction, so the fit moves with them — with the thirteenth session's constrained gains
+    // (1.1 /s, 1.5 /s²) it gives ω_n 12.40 rad/s, ζ 0.410, g 1.180 (RMS error 0.189° of
+    // 0.468°), printed below (docs/mpc.md)
+    let shipped_gains = fit_on
+        .pushing
+        .as_ref()
+        .map(|p| (p.velocity_feedback_per_s, p.velocity_integral_per_s2));
     if let Some(p) = fit_on.pushing.as_mut() {
         p.targets_lean_with_body = mpc_targets;
+        p.velocity_feedback_per_s = [1.0, 1.0];
+        p.velocity_integral_per_s2[0] = 0.5;
+    }
+    if let (Some((k, ki)), Some(p)) = (shipped_gains, fit_on.pushing) {
+        let mut shipped = fit_on.clone();
+        if let Some(q) = shipped.pushing.as_mut() {
+            q.velocity_feedback_per_s = k;
+            q.velocity_integral_per_s2 = ki;
+        }
+        let fit = lean_fit::fit(&lean_fit::record(&shipped).expect("run"), 0).expect("fit");
+        let r = fit.response;
+        println!(
+            "fit with the constrained formulation's shipped gains {k:?} / {ki:?} (fitted with {:?} / {:?}): ω_n = {:.2} rad/s, ζ = {:.3}, g = {:.3}; RMS error {:.4}° of {:.4}°",
+            p.velocity_feedback_per_s,
+            p.velocity_integral_per_s2,
+            r.natural_frequency_rad_s,
+            r.damping_ratio,
+            r.gain,
+            fit.rms_error_rad.to_degrees(),
+            fit.rms_signal_rad.to_degrees()
+        );
     }
     let rec = lean_fit::record(&fit_on).expect("run");
     let fit = lean_fit::fit(&rec, 0).expect("fit");

@@ -194,15 +194,18 @@ pub struct PushingControllerConfig {
     /// the wrong way and then 35 % past the command — is not turned into body yaw, and the
     /// hand targets, which turn with the reference, stop swinging the chair. The chair's
     /// measured yaw rate as the feed-forward instead made the robot chase the chair (empty yaw
-    /// overshoot 28 → 46 %). Shipped 1 for the MPC, 0 for the quasi-static formulations
-    /// (docs/pushing.md). Typical 0.2–1 when on. Default 0.
+    /// overshoot 28 → 46 %). Shipped 1 for every formulation (the quasi-static ones since the
+    /// thirteenth session, with the split yaw integral: Fig. 5's hand mismatch 1.3 → 1.0 cm;
+    /// docs/pushing.md). Typical 0.2–1 when on. Default 0.
     #[serde(default)]
     pub heading_bearing_time_constant_s: f64,
     /// The part of the bearing within ± this band is closed with
     /// `heading_bearing_time_constant_s`, the part beyond it at once, rad: the filter is for
     /// the robot's own sway of a few degrees, not for a chair that has turned away (closing
     /// 20–40° with τ let heavy chairs spin under the hands in the constraint suite: arm force
-    /// 7–12× the limit). Typical 0.03–0.1. Default 0.0524 (3°).
+    /// 7–12× the limit; with 3° and τ = 1 s the perturbed suite's seed 167 still reached 8.0×,
+    /// 4.0× with 1°). Shipped 3° for the MPC, 1° for the quasi-static formulations. Typical
+    /// 0.015–0.1. Default 0.0524 (3°).
     #[serde(default = "default_heading_bearing_band")]
     pub heading_bearing_band_rad: f64,
     /// A tracker sample older than this is stale, s.

@@ -755,12 +755,12 @@ impl PushingController {
                 };
                 self.velocity_integral[j] =
                     (self.velocity_integral[j] + (1.0 - f) * straight * e * dt).clamp(-lim, lim);
-                let mut at_speed = self.velocity_integral[j];
-                if turn != 0.0 {
+                if j == 1 {
                     self.yaw_integral_turn =
                         (self.yaw_integral_turn + (1.0 - f) * turn * e * dt).clamp(-lim, lim);
-                    at_speed = (at_speed + turn * self.yaw_integral_turn).clamp(-lim, lim);
                 }
+                let at_speed =
+                    (self.velocity_integral[j] + turn * self.yaw_integral_turn).clamp(-lim, lim);
                 integral_term[j] = ki[j] * (f * self.yaw_integral_in_place + (1.0 - f) * at_speed);
             }
         }

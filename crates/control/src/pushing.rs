@@ -208,6 +208,31 @@ pub struct PushingControllerConfig {
     /// 0.015–0.1. Default 0.0524 (3°).
     #[serde(default = "default_heading_bearing_band")]
     pub heading_bearing_band_rad: f64,
+    /// How far the chair's heading in {T} may lie beyond the one the steering asks (−β) before
+    /// the robot stops turning further away from it, rad; 0 = off. Beyond it the heading
+    /// reference is not advanced by the commanded yaw rate in the direction that widens the
+    /// gap (nor is the balancer's yaw-rate feed-forward): a heavy chair that does not turn
+    /// (rolling resistance on an off-centre load) is no longer left behind by a robot that
+    /// turns at the command, its hands dragged 0.2–0.35 m from their targets (the constraint
+    /// suite's seed 244: the robot at +0.86 rad, the chair at +0.03). Typical 0.05–0.2.
+    #[serde(default)]
+    pub relative_heading_band_rad: f64,
+    /// The forward command slows down while the chair veers: with the chair's heading in {T}
+    /// `gap` beyond −β, the tracked forward command (and its acceleration feed-forward) is
+    /// scaled by `s`, which moves at `veer_slowdown_rate_per_s` toward
+    /// `clamp((b₁ − |gap|)/(b₁ − b₀), 0, 1)` for this `[b₀, b₁]`, rad; `[0, 0]` = off. A heavy
+    /// chair on an off-centre load yaws against the command while it is pushed (the rolling
+    /// resistance of its more loaded wheel), and neither the lateral lean (bounded) nor β (held
+    /// by `steering.lead_limit_deg`) turns it back; stopping the push removes that moment and
+    /// the hands' couple realigns the chair (the constraint suite's seeds 107 and 244: the
+    /// chair 30–45° across the robot, a hand 0.28–0.35 m from its target). Typical
+    /// [0.1, 0.3]; b₀ well above the few hundredths of a radian the arms' compliance gives in
+    /// a normal turn.
+    #[serde(default)]
+    pub veer_slowdown_rad: [f64; 2],
+    /// How fast the veer scale `s` moves, 1/s (1: from full command to a stop in 1 s).
+    #[serde(default = "default_veer_rate")]
+    pub veer_slowdown_rate_per_s: f64,
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
     /// When the optimizer fails, the lean decays toward zero at this rate, rad/s (never faster
@@ -257,6 +282,19 @@ impl PushingControllerConfig {
             self.heading_bearing_time_constant_s,
         )?;
         non_negative("heading_bearing_band_rad", self.heading_bearing_band_rad)?;
+        non_negative("relative_heading_band_rad", self.relative_heading_band_rad)?;
+        let [b0, b1] = self.veer_slowdown_rad;
+        non_negative("veer_slowdown_rad[0]", b0)?;
+        if b1 != 0.0 || b0 != 0.0 {
+            positive("veer_slowdown_rad[1]", b1)?;
+            if b1 <= b0 {
+                return Err(FieldError::new(
+                    "veer_slowdown_rad",
+                    format!("needs b0 < b1 (or [0, 0] for off), got [{b0}, {b1}]"),
+                ));
+            }
+            positive("veer_slowdown_rate_per_s", self.veer_slowdown_rate_per_s)?;
+        }
         non_negative(
             "yaw_integral_turn_rate_rad_s",
             self.yaw_integral_turn_rate_rad_s,
@@ -299,6 +337,10 @@ impl PushingControllerConfig {
             (None, _) => Ok(()),
         }
     }
+}
+
+fn default_veer_rate() -> f64 {
+    1.0
 }
 
 fn default_heading_bearing_band() -> f64 {
@@ -458,6 +500,9 @@ pub struct PushingControllerOutput {
     pub chair_relative: Option<ChairRelative>,
     /// Status.
     pub status: PushingStatus,
+    /// The veer governor's scale on the forward command (`veer_slowdown_rad`): 1 = the
+    /// command as shaped, 0 = stopped because the chair veered.
+    pub forward_scale: f64,
 }
 
 enum Solver {
@@ -483,6 +528,8 @@ pub struct PushingController {
     yaw_integral_in_place: f64,
     /// The at-speed yaw integral's part per unit turn rate θ₁ (`yaw_integral_turn_rate_rad_s`).
     yaw_integral_turn: f64,
+    /// The veer governor's scale on the forward command (`veer_slowdown_rad`), 0 … 1.
+    veer_scale: f64,
     out: PushingControllerOutput,
     lean_observer: Option<LeanObserver>,
 }
@@ -636,6 +683,7 @@ impl PushingController {
             velocity_integral: [0.0; 2],
             yaw_integral_in_place: 0.0,
             yaw_integral_turn: 0.0,
+            veer_scale: 1.0,
             out: PushingControllerOutput::default(),
             lean_observer,
         })
@@ -695,7 +743,12 @@ impl PushingController {
             ]
             .iter()
             .all(|v| v.is_finite());
-        let cmd = lead_limited(&input.command, &chair, self.cfg.command_lead_limit);
+        let mut cmd = lead_limited(&input.command, &chair, self.cfg.command_lead_limit);
+        let g = self.geometry;
+        let relative = input
+            .hands_t_m
+            .and_then(|h| chair_from_hands(&h, g.handle_offset_m));
+        self.veer_governor(&mut cmd, relative, dt);
         let cmd_ok = cmd.v_m_s.is_finite()
             && cmd.omega_rad_s.is_finite()
             && cmd.accel_m_s2.is_finite()
@@ -768,7 +821,6 @@ impl PushingController {
             cmd.accel_m_s2 + k[0] * err[0] + integral_term[0],
             cmd.yaw_accel_rad_s2 + k[1] * err[1] + integral_term[1],
         ];
-        let g = self.geometry;
         let mut pin = PushingInput {
             params: self.params,
             rear_track_m: g.rear_track_m,
@@ -797,9 +849,6 @@ impl PushingController {
         let demand = demand_with_accel(&pin);
         // the quasi-static formulations take β from the steering law (Sec. IV-B); the MPC
         // chooses β itself and the steering only bounds it
-        let relative = input
-            .hands_t_m
-            .and_then(|h| chair_from_hands(&h, g.handle_offset_m));
         self.steering
             .set_measured(relative.map(|r| -r.heading_t_rad));
         let mut steer = if predictive {
@@ -888,6 +937,10 @@ impl PushingController {
         // robot's x axis); the arms then turn the chair to β relative to the robot. Following
         // the tracked chair heading instead made a positive feedback: the robot's yaw swung the
         // hands about the ball centre and turned the chair further (found in simulation).
+        let yaw_rate_ff = match relative {
+            Some(rel) => self.guarded_yaw_rate(cmd.omega_rad_s, rel.heading_t_rad + steer.beta_rad),
+            None => cmd.omega_rad_s,
+        };
         let heading = match relative {
             Some(rel) if input.frame_yaw_rad.is_finite() => {
                 let tau = self.cfg.heading_bearing_time_constant_s;
@@ -896,7 +949,7 @@ impl PushingController {
                     let band = self.cfg.heading_bearing_band_rad;
                     let inner = rel.bearing_rad.clamp(-band, band);
                     input.frame_yaw_rad
-                        + cmd.omega_rad_s * dt
+                        + yaw_rate_ff * dt
                         + (dt / tau).min(1.0) * inner
                         + (rel.bearing_rad - inner)
                 } else {
@@ -929,7 +982,7 @@ impl PushingController {
                     self.orbit_velocity_m_s(&cmd, chair.yaw_rate_rad_s),
                 ],
                 yaw_rad: heading,
-                yaw_rate_rad_s: cmd.omega_rad_s,
+                yaw_rate_rad_s: yaw_rate_ff,
                 release_position: true,
             },
             ee,
@@ -942,6 +995,7 @@ impl PushingController {
             worst_row: worst,
             chair_relative: relative,
             status,
+            forward_scale: self.veer_scale,
         };
         self.out
     }
@@ -985,6 +1039,49 @@ impl PushingController {
             -w * self.cfg.standoff_axle_m * fade
         } else {
             0.0
+        }
+    }
+
+    /// The yaw rate the heading reference advances by (and the balancer's feed-forward):
+    /// the command's, or 0 while the chair's heading in {T} lies more than
+    /// `relative_heading_band_rad` beyond −β (`gap_rad` = heading_t + β) and turning at the
+    /// command would widen the gap (a robot turning by +δ moves the chair's heading in {T}
+    /// by −δ).
+    /// Scales the tracked forward command by the veer scale (`veer_slowdown_rad`), which
+    /// moves toward its target at `veer_slowdown_rate_per_s`; an unknown relative heading
+    /// leaves the target at 1.
+    fn veer_governor(&mut self, cmd: &mut ShapedCommand, relative: Option<ChairRelative>, dt: f64) {
+        let [b0, b1] = self.cfg.veer_slowdown_rad;
+        if b1 <= b0 {
+            return;
+        }
+        let target = match relative {
+            Some(rel) => {
+                let gap = (rel.heading_t_rad + self.steering.beta_rad()).abs();
+                if gap.is_finite() {
+                    ((b1 - gap) / (b1 - b0)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                }
+            }
+            None => 1.0,
+        };
+        let step = self.cfg.veer_slowdown_rate_per_s * dt;
+        self.veer_scale += (target - self.veer_scale).clamp(-step, step);
+        // the scale's own rate ṡ v is not fed forward: with it the baseline's lean followed
+        // each stop and restart at its rate bound (suite seeds 1–300: every achieved limit
+        // held in 266 runs instead of 295, the achieved lean rate 0.71 rad/s); the velocity
+        // feedback brakes more gently
+        cmd.accel_m_s2 *= self.veer_scale;
+        cmd.v_m_s *= self.veer_scale;
+    }
+
+    fn guarded_yaw_rate(&self, omega_rad_s: f64, gap_rad: f64) -> f64 {
+        let band = self.cfg.relative_heading_band_rad;
+        if band > 0.0 && gap_rad.abs() > band && omega_rad_s * gap_rad < 0.0 {
+            0.0
+        } else {
+            omega_rad_s
         }
     }
 

@@ -1017,3 +1017,139 @@ fn regression_a_bad_tick_length_made_the_filtered_heading_nan() {
         );
     }
 }
+
+/// The hands of `input` turned about their midpoint by `a` rad (the chair's heading in {T}).
+fn hands_turned(a: f64) -> Option<[[f64; 3]; 2]> {
+    let (s, c) = a.sin_cos();
+    Some([
+        [0.38 - 0.21 * s, 0.21 * c, 0.81],
+        [0.38 + 0.21 * s, -0.21 * c, 0.81],
+    ])
+}
+
+/// What broke (the constraint suite, seed 244: 139 kg, its CoM 0.13 m to the right, rolling
+/// resistance ×2.9): the chair did not turn, the robot turned on at the command and left it
+/// behind — at 4.8 s the robot at +0.86 rad, the chair at +0.03, a hand 0.35 m from its target.
+/// With `relative_heading_band_rad` the heading reference is not advanced by the commanded yaw
+/// rate (nor is the balancer told it) while the chair lies beyond the band on the side the
+/// turn would widen; the other way, or within the band, the command passes.
+#[test]
+fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let band = c.config().relative_heading_band_rad;
+        assert_eq!(band, 0.2, "{f:?}: shipped band");
+        let mut bad = *c.config();
+        bad.relative_heading_band_rad = -0.1;
+        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("relative_heading_band_rad"), "{f:?}: {err}");
+        for (a, omega, passes) in [
+            (-0.3, 0.1, false), // the chair 0.3 rad clockwise in {T}, a left turn widens it
+            (-0.3, -0.1, true), // a right turn closes it
+            (0.3, -0.1, false),
+            (0.3, 0.1, true),
+            (-0.1, 0.1, true), // within the band
+        ] {
+            let run = |band: f64| {
+                let mut cfg = *c.config();
+                cfg.relative_heading_band_rad = band;
+                let mut c = PushingController::new(
+                    cfg,
+                    robot(),
+                    chair.config().geometry,
+                    chair.parameters(),
+                )
+                .expect("controller");
+                let mut i = input(0.01, 0.3, &chair);
+                i.hands_t_m = hands_turned(a);
+                i.command.omega_rad_s = omega;
+                c.step(&i, 0.01)
+            };
+            let (on, off) = (run(band), run(0.0));
+            let h = on.chair_relative.expect("hands").heading_t_rad;
+            assert!((h - a).abs() < 1e-9, "{f:?}: fixture heading {h} for {a}");
+            assert_eq!(off.balance.yaw_rate_rad_s, omega, "{f:?}: off");
+            let want = if passes { omega } else { 0.0 };
+            assert_eq!(on.balance.yaw_rate_rad_s, want, "{f:?} a {a} ω {omega}");
+            // the heading reference differs from the unguarded one by the withheld ω dt only
+            let d = off.balance.yaw_rad - on.balance.yaw_rad;
+            assert!(
+                (d - (omega - want) * 0.01).abs() < 1e-12,
+                "{f:?} a {a} ω {omega}: heading differs by {d}"
+            );
+        }
+    }
+}
+
+/// What broke (the constraint suite, seed 107: 133 kg, its CoM 0.09 m to the left, rolling
+/// resistance ×2.6): pushed forward, the chair yawed left against a right-turn command (its more
+/// loaded wheel's resistance), the lateral lean sat on its bound, β was held by the lead limit,
+/// and the chair swung 0.66 rad across the robot, a hand 0.29 m from its target. With
+/// `veer_slowdown_rad` = [b₀, b₁] the tracked forward command is scaled by s, moving at
+/// `veer_slowdown_rate_per_s` toward clamp((b₁ − |gap|)/(b₁ − b₀), 0, 1), gap = heading_t + β:
+/// checked here tick by tick against that rule recomputed from the controller's own β, and by
+/// its effect (a chair at the commanded speed is braked once s has fallen).
+#[test]
+fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let cfg = *c.config();
+        let [b0, b1] = cfg.veer_slowdown_rad;
+        assert_eq!([b0, b1], [0.15, 0.3], "{f:?}: shipped band");
+        let rate = cfg.veer_slowdown_rate_per_s;
+        assert_eq!(rate, 1.0, "{f:?}");
+        for bad in [[0.3, 0.15], [-0.1, 0.2]] {
+            let mut b = cfg;
+            b.veer_slowdown_rad = bad;
+            let err =
+                PushingController::new(b, robot(), chair.config().geometry, chair.parameters())
+                    .err()
+                    .map(|e| e.to_string())
+                    .unwrap_or_default();
+            assert!(err.contains("veer_slowdown_rad"), "{f:?} {bad:?}: {err}");
+        }
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let (mut s, mut beta, dt) = (1.0_f64, 0.0_f64, 0.01);
+        let mut first_demand = None;
+        // 1.5 s with the chair 0.4 rad across (beyond b₁), then 0.5 s half-way, then aligned
+        for k in 1..=300 {
+            let a = match k {
+                1..=150 => 0.4,
+                151..=250 => -0.225,
+                _ => 0.0,
+            };
+            let mut i = input(dt * k as f64, 0.3, &chair);
+            i.hands_t_m = hands_turned(a);
+            i.command.accel_m_s2 = 0.0;
+            let o = c.step(&i, dt);
+            let gap = o.chair_relative.expect("hands").heading_t_rad + beta;
+            let target = ((b1 - gap.abs()) / (b1 - b0)).clamp(0.0, 1.0);
+            s += (target - s).clamp(-rate * dt, rate * dt);
+            assert!(
+                (o.forward_scale - s).abs() < 1e-12,
+                "{f:?} tick {k}: scale {} expected {s} (gap {gap})",
+                o.forward_scale
+            );
+            beta = o.steering.beta_rad;
+            if k == 1 {
+                first_demand = Some(o.demand[0]);
+            }
+            if k == 150 {
+                assert!(s < 1e-12, "{f:?}: 1.5 s beyond b₁ stops the command: {s}");
+                // the chair at the command's 0.3 m/s is now braked toward a stop
+                let d0 = first_demand.expect("first");
+                assert!(
+                    o.demand[0] < 0.0 && d0 >= 0.0,
+                    "{f:?}: forward demand {} (first tick {d0})",
+                    o.demand[0]
+                );
+            }
+        }
+        assert!((s - 1.0).abs() < 1e-12, "{f:?}: recovered to {s}");
+    }
+}

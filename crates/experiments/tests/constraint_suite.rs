@@ -1,9 +1,10 @@
 //! The constraint-violation suite's CI sample: seeded random wheelchairs and commands, every
 //! formulation (baseline, constrained, MPC); every run keeps the commanded lean, lean rate and β
-//! within their limits, never falls and never sends a non-finite command. The achieved
-//! quantities (true CoM lean and rate, β at the hands, end-effector displacement, grasp force)
-//! are checked and reported; their known violations are in
-//! `regression_achieved_arm_force_and_workspace_exceed_their_limits`. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
+//! within their limits, never falls and never sends a non-finite command, and (since the
+//! fourteenth session) keeps the achieved quantities — true CoM lean and rate, β at the hands,
+//! end-effector displacement, grasp force — within theirs plus the stated tolerances
+//! (docs/constraint-suite.md). Over more seeds the test fails while any run breaks either,
+//! after printing its report. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
 //! formulation instead of the CI sample (printing the pass count and the worst case's seed);
 //! `ATTENDANT_SUITE_PERTURB=1` adds sensor noise ×1–3, body and chair pushes up to 100 N and a
 //! sensor drop-out to every case; `ATTENDANT_SUITE_ONLY=baseline,mpc` limits the formulations;
@@ -66,6 +67,11 @@ fn random_pushing_runs_stay_within_their_limits() {
                 achieved_passed += 1;
             } else if r.passed() {
                 achieved_failed.push((seed, r.achieved_violations.first().cloned()));
+                failures.push(format!(
+                    "{} seed {seed}: achieved {:?}",
+                    v.name(),
+                    r.achieved_violations
+                ));
             }
             if r.max_body_lean_rad > worst.0 {
                 worst = (r.max_body_lean_rad, seed);
@@ -211,21 +217,19 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
     );
 }
 
-/// The achieved limits the CI sample's seeds break (2026-12-13, seeds 1–8): the formulations
-/// bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector displacement it
-/// implies, but the grasp force the arms exert while a heavy chair (110–160 kg) accelerates or
-/// turns peaks at 1.25–3.75× the limit (1.45–3.8× before the grasp force limit and the grasp
-/// posture away from the joint stops, 1.25–6.8× before the jerk-limited command and the
-/// 0.2 rad/s lean-rate bound), and the hands drift up to 1.83× the workspace margin from
-/// their targets (baseline seed 1). What is left of the force is mostly a shoulder joint (j2)
-/// pulled onto its −2° stop by the chair (docs/impedance.md).
-/// Known failing, hence ignored. (Seeds 3 and 6, and the MPC's 3 and 4, left
-/// this list with the singularity-robust task inertia: `regression_singular_arm_…` below;
-/// baseline 4 and constrained 2 and 4 with the sixth session's yaw loop:
-/// `regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4` below.)
+/// What broke: the achieved limits the CI sample's seed 1 broke (148.7 kg payload, its CoM
+/// (0.24, 0.13) m off the chair's; ignored as known-failing since the fourth session): the
+/// formulations bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector
+/// displacement it implies, but the grasp force peaked at 1.25–3.75× the limit while the heavy
+/// chair accelerated or turned (thirteenth session: baseline 100.1 N at 3.92 s against 80 + 20).
+/// Since the fourteenth session's heading guard and veer governor (the robot stops turning away
+/// from a chair that lags beyond −β and slows the push while it veers;
+/// `the_robot_does_not_turn_away_…`, `a_veering_chair_slows_…`) every achieved limit holds:
+/// baseline 0.90× the force limit, 0.57× the displacement margin; constrained 0.80×, 0.79×.
+/// (Seeds 3 and 6, and the MPC's 3 and 4, had left this list with the singularity-robust task
+/// inertia, baseline 4 and constrained 2 and 4 with the sixth session's yaw loop.)
 #[test]
-#[ignore = "known violations of achieved limits found by the suite, not fixed yet"]
-fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
+fn regression_achieved_arm_force_and_workspace_exceeded_their_limits_seed_1() {
     check_achieved(&[
         (Variant::ALL[0], &[1_u64][..]),
         (Variant::ALL[1], &[1_u64][..]),
@@ -233,7 +237,7 @@ fn regression_achieved_arm_force_and_workspace_exceed_their_limits() {
 }
 
 /// What broke: CI seed 2 (130.2 kg payload) broke the baseline's achieved limits (in the
-/// ignored list above since the fourth session): arm force 1.79× the limit (tolerance 1.25×),
+/// list of known violations since the fourth session): arm force 1.79× the limit (tolerance 1.25×),
 /// hand displacement 0.81× the margin. With β kept within 1° of the
 /// chair's measured angle (`steering.lead_limit_deg`, eighth session): 1.07× and 0.65×.
 #[test]
@@ -295,7 +299,7 @@ fn check_achieved(cases: &[(Variant, &[u64])]) {
 }
 
 /// What broke: the MPC's runs of CI seeds 1 and 2 (148.7 / 130.2 kg payloads) broke the
-/// achieved arm-force limit and were in the ignored list above; with the impedance law's grasp
+/// achieved arm-force limit and were in the list of known violations; with the impedance law's grasp
 /// force limit and the grasp posture away from the joint stops they reached 1.25 / 1.36× the
 /// 80 N limit (tolerance: 1.25×), and with the pushing lean damping as well 0.57 / 1.17×, every
 /// achieved limit held (fifth session).

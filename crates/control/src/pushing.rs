@@ -937,24 +937,28 @@ impl PushingController {
         // robot's x axis); the arms then turn the chair to β relative to the robot. Following
         // the tracked chair heading instead made a positive feedback: the robot's yaw swung the
         // hands about the ball centre and turned the chair further (found in simulation).
-        let yaw_rate_ff = match relative {
-            Some(rel) => self.guarded_yaw_rate(cmd.omega_rad_s, rel.heading_t_rad + steer.beta_rad),
+        // the chair's heading in {T} beyond the one the steering asks (−β): beyond
+        // `relative_heading_band_rad` the robot does not turn further away from it
+        let gap = relative.map(|r| r.heading_t_rad + steer.beta_rad);
+        let yaw_rate_ff = match gap {
+            Some(gap) => self.guarded_turn(cmd.omega_rad_s, gap),
             None => cmd.omega_rad_s,
         };
         let heading = match relative {
             Some(rel) if input.frame_yaw_rad.is_finite() => {
                 let tau = self.cfg.heading_bearing_time_constant_s;
-                if tau > 0.0 {
+                let turn = if tau > 0.0 {
                     // the bearing within the band is closed with τ, beyond it at once
                     let band = self.cfg.heading_bearing_band_rad;
                     let inner = rel.bearing_rad.clamp(-band, band);
-                    input.frame_yaw_rad
-                        + yaw_rate_ff * dt
-                        + (dt / tau).min(1.0) * inner
-                        + (rel.bearing_rad - inner)
+                    cmd.omega_rad_s * dt + (dt / tau).min(1.0) * inner + (rel.bearing_rad - inner)
                 } else {
-                    input.frame_yaw_rad + rel.bearing_rad
-                }
+                    rel.bearing_rad
+                };
+                // the whole turn is guarded, not only its feed-forward: a bearing held off the
+                // axis (the ball displaced by the lateral lean against a chair that does not
+                // turn) otherwise turned the robot on at 0.08 rad/s (suite seed 48)
+                input.frame_yaw_rad + gap.map_or(turn, |g| self.guarded_turn(turn, g))
             }
             _ => chair.heading_rad + steer.beta_rad,
         };
@@ -1042,11 +1046,6 @@ impl PushingController {
         }
     }
 
-    /// The yaw rate the heading reference advances by (and the balancer's feed-forward):
-    /// the command's, or 0 while the chair's heading in {T} lies more than
-    /// `relative_heading_band_rad` beyond −β (`gap_rad` = heading_t + β) and turning at the
-    /// command would widen the gap (a robot turning by +δ moves the chair's heading in {T}
-    /// by −δ).
     /// Scales the tracked forward command by the veer scale (`veer_slowdown_rad`), which
     /// moves toward its target at `veer_slowdown_rate_per_s`; an unknown relative heading
     /// leaves the target at 1.
@@ -1076,12 +1075,16 @@ impl PushingController {
         cmd.v_m_s *= self.veer_scale;
     }
 
-    fn guarded_yaw_rate(&self, omega_rad_s: f64, gap_rad: f64) -> f64 {
+    /// A turn of the robot (a heading increment, rad, or a yaw rate, rad/s), or 0 while the
+    /// chair's heading in {T} lies more than `relative_heading_band_rad` beyond −β (`gap_rad`
+    /// = heading_t + β) and the turn would widen the gap (a robot turning by +δ moves the
+    /// chair's heading in {T} by −δ).
+    fn guarded_turn(&self, turn: f64, gap_rad: f64) -> f64 {
         let band = self.cfg.relative_heading_band_rad;
-        if band > 0.0 && gap_rad.abs() > band && omega_rad_s * gap_rad < 0.0 {
+        if band > 0.0 && gap_rad.abs() > band && turn * gap_rad < 0.0 {
             0.0
         } else {
-            omega_rad_s
+            turn
         }
     }
 

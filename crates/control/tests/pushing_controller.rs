@@ -1018,21 +1018,26 @@ fn regression_a_bad_tick_length_made_the_filtered_heading_nan() {
     }
 }
 
-/// The hands of `input` turned about their midpoint by `a` rad (the chair's heading in {T}).
-fn hands_turned(a: f64) -> Option<[[f64; 3]; 2]> {
+/// The hands of `input` turned about their midpoint by `a` rad (the chair's heading in {T}) and
+/// shifted sideways so that the axle midpoint, `handle_offset_m` ahead of them, stays on the
+/// robot's x axis (its bearing 0).
+fn hands_turned(a: f64, handle_offset_m: f64) -> Option<[[f64; 3]; 2]> {
     let (s, c) = a.sin_cos();
+    let y = -handle_offset_m * s;
     Some([
-        [0.38 - 0.21 * s, 0.21 * c, 0.81],
-        [0.38 + 0.21 * s, -0.21 * c, 0.81],
+        [0.38 - 0.21 * s, y + 0.21 * c, 0.81],
+        [0.38 + 0.21 * s, y - 0.21 * c, 0.81],
     ])
 }
 
 /// What broke (the constraint suite, seed 244: 139 kg, its CoM 0.13 m to the right, rolling
 /// resistance ×2.9): the chair did not turn, the robot turned on at the command and left it
 /// behind — at 4.8 s the robot at +0.86 rad, the chair at +0.03, a hand 0.35 m from its target.
-/// With `relative_heading_band_rad` the heading reference is not advanced by the commanded yaw
-/// rate (nor is the balancer told it) while the chair lies beyond the band on the side the
-/// turn would widen; the other way, or within the band, the command passes.
+/// With `relative_heading_band_rad` the heading reference does not turn (neither by the
+/// commanded yaw rate nor by the bearing's closure; nor is the balancer told the rate) while the
+/// chair lies beyond the band on the side the turn would widen; the other way, or within the
+/// band, the turn passes. (Guarding only the feed-forward left seed 48 turning on at 0.08 rad/s:
+/// the ball, displaced by the lateral lean, held the bearing off the axis.)
 #[test]
 fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
     for f in FormulationKind::ALL {
@@ -1064,23 +1069,73 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
                 )
                 .expect("controller");
                 let mut i = input(0.01, 0.3, &chair);
-                i.hands_t_m = hands_turned(a);
+                i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
                 i.command.omega_rad_s = omega;
+                i.frame_yaw_rad = 0.7;
                 c.step(&i, 0.01)
             };
             let (on, off) = (run(band), run(0.0));
-            let h = on.chair_relative.expect("hands").heading_t_rad;
+            let rel = on.chair_relative.expect("hands");
+            let h = rel.heading_t_rad;
             assert!((h - a).abs() < 1e-9, "{f:?}: fixture heading {h} for {a}");
+            assert!(
+                rel.bearing_rad.abs() < 1e-9,
+                "{f:?}: fixture bearing {}",
+                rel.bearing_rad
+            );
             assert_eq!(off.balance.yaw_rate_rad_s, omega, "{f:?}: off");
             let want = if passes { omega } else { 0.0 };
             assert_eq!(on.balance.yaw_rate_rad_s, want, "{f:?} a {a} ω {omega}");
-            // the heading reference differs from the unguarded one by the withheld ω dt only
-            let d = off.balance.yaw_rad - on.balance.yaw_rad;
-            assert!(
-                (d - (omega - want) * 0.01).abs() < 1e-12,
-                "{f:?} a {a} ω {omega}: heading differs by {d}"
-            );
+            // widening, the heading reference does not turn at all (neither by ω dt nor by
+            // the bearing's closure); otherwise it is the unguarded one
+            if passes {
+                assert_eq!(
+                    on.balance.yaw_rad, off.balance.yaw_rad,
+                    "{f:?} a {a} ω {omega}"
+                );
+            } else {
+                assert_eq!(
+                    on.balance.yaw_rad, 0.7,
+                    "{f:?} a {a} ω {omega}: the robot turned"
+                );
+                assert_ne!(off.balance.yaw_rad, 0.7, "{f:?}: fixture");
+            }
         }
+    }
+}
+
+/// The bearing's closure is guarded too (suite seed 48): the chair 0.3 rad clockwise in {T},
+/// its axle 3 cm to the left of the robot's x axis, no commanded turn — the unguarded heading
+/// turns left to face the axle (widening the gap), the guarded one holds.
+#[test]
+fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let run = |band: f64| {
+            let mut cfg = *c.config();
+            cfg.relative_heading_band_rad = band;
+            let mut c =
+                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                    .expect("controller");
+            let mut i = input(0.01, 0.3, &chair);
+            let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
+            for p in &mut h {
+                p[1] += 0.03;
+            }
+            i.hands_t_m = Some(h);
+            i.command.omega_rad_s = 0.0;
+            i.frame_yaw_rad = 0.7;
+            c.step(&i, 0.01)
+        };
+        let (on, off) = (run(c.config().relative_heading_band_rad), run(0.0));
+        let b = on.chair_relative.expect("hands").bearing_rad;
+        assert!(b > 0.05, "{f:?}: fixture bearing {b}");
+        assert!(
+            off.balance.yaw_rad > 0.7 + 0.005,
+            "{f:?}: {}",
+            off.balance.yaw_rad
+        );
+        assert_eq!(on.balance.yaw_rad, 0.7, "{f:?}: the robot turned away");
     }
 }
 
@@ -1124,7 +1179,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
                 _ => 0.0,
             };
             let mut i = input(dt * k as f64, 0.3, &chair);
-            i.hands_t_m = hands_turned(a);
+            i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
             i.command.accel_m_s2 = 0.0;
             let o = c.step(&i, dt);
             let gap = o.chair_relative.expect("hands").heading_t_rad + beta;

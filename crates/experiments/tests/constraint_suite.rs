@@ -274,6 +274,25 @@ fn regression_velocity_reference_ran_ahead_of_heavy_chairs() {
     ]);
 }
 
+/// What broke (fourteenth session, traced): heavy chairs with an off-centre load that do not
+/// turn the way the robot does. Seed 244 (139 kg payload, its CoM 0.13 m right, rolling
+/// resistance ×2.9) yawed clockwise against the command and stuck while the robot turned on at
+/// the command (robot +0.86 rad, chair +0.03, a hand 0.35 m from its target); seed 107 (133 kg,
+/// CoM 0.09 m left, ×2.6) yawed left against a right turn and swung 0.66 rad across; seed 48
+/// (143 kg, ×2.6, turning in place) stuck while a bearing held off the axis by the lateral lean
+/// turned the robot away at 0.08 rad/s. Hand displacement 0.150–0.35 m against 0.12 + 0.03 m
+/// for every formulation (the MPC's 48 and 75 too). With the heading guard
+/// (`relative_heading_band_rad`) and the veer governor (`veer_slowdown_rad`) every achieved
+/// limit holds.
+#[test]
+fn regression_stuck_off_centre_chairs_were_left_behind_by_the_turning_robot() {
+    check_achieved(&[
+        (Variant::ALL[0], &[48_u64, 107, 244][..]),
+        (Variant::ALL[1], &[48_u64, 107, 244][..]),
+        (Variant::ALL[2], &[48_u64, 75][..]),
+    ]);
+}
+
 /// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
 /// while any breaks an achieved limit.
 fn check_achieved(cases: &[(Variant, &[u64])]) {

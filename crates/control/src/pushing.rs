@@ -210,11 +210,13 @@ pub struct PushingControllerConfig {
     pub heading_bearing_band_rad: f64,
     /// How far the chair's heading in {T} may lie beyond the one the steering asks (−β) before
     /// the robot stops turning further away from it, rad; 0 = off. Beyond it the heading
-    /// reference is not advanced by the commanded yaw rate in the direction that widens the
-    /// gap (nor is the balancer's yaw-rate feed-forward): a heavy chair that does not turn
-    /// (rolling resistance on an off-centre load) is no longer left behind by a robot that
-    /// turns at the command, its hands dragged 0.2–0.35 m from their targets (the constraint
-    /// suite's seed 244: the robot at +0.86 rad, the chair at +0.03). Typical 0.05–0.2.
+    /// reference's increment — the commanded yaw rate and the bearing's closure — is dropped
+    /// when it would widen the gap, and so is the balancer's yaw-rate feed-forward: a heavy
+    /// chair that does not turn (rolling resistance on an off-centre load) is no longer left
+    /// behind by a robot that turns at the command, its hands dragged 0.2–0.35 m from their
+    /// targets (the constraint suite's seed 244: the robot at +0.86 rad, the chair at +0.03).
+    /// Shipped 0.2 (0.05 stalled turning in place: 0.31 → 0.05 rad/s, a normal turn holds the
+    /// chair that far behind the hands). Typical 0.15–0.3.
     #[serde(default)]
     pub relative_heading_band_rad: f64,
     /// The forward command slows down while the chair veers: with the chair's heading in {T}
@@ -225,9 +227,8 @@ pub struct PushingControllerConfig {
     /// resistance of its more loaded wheel), and neither the lateral lean (bounded) nor β (held
     /// by `steering.lead_limit_deg`) turns it back; stopping the push removes that moment and
     /// the hands' couple realigns the chair (the constraint suite's seeds 107 and 244: the
-    /// chair 30–45° across the robot, a hand 0.28–0.35 m from its target). Typical
-    /// [0.1, 0.3]; b₀ well above the few hundredths of a radian the arms' compliance gives in
-    /// a normal turn.
+    /// chair 30–45° across the robot, a hand 0.28–0.35 m from its target). Shipped [0.15, 0.3]
+    /// ([0.1, 0.25] measured no better); typical [0.1, 0.3].
     #[serde(default)]
     pub veer_slowdown_rad: [f64; 2],
     /// How fast the veer scale `s` moves, 1/s (1: from full command to a stop in 1 s).
@@ -757,6 +758,7 @@ impl PushingController {
             self.decay(dt);
             let mut out = self.out;
             out.status = PushingStatus::TrackerStale;
+            out.forward_scale = self.veer_scale;
             out.balance.com_lean_rad = self.lean_rad;
             out.decision.lean_rad = self.lean_rad;
             self.out = out;

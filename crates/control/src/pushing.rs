@@ -219,6 +219,11 @@ pub struct PushingControllerConfig {
     /// chair that far behind the hands). Typical 0.15–0.3.
     #[serde(default)]
     pub relative_heading_band_rad: f64,
+    /// The part of the axle's bearing beyond ± this is closed even while the heading guard
+    /// (`relative_heading_band_rad`) holds the rest, rad: the guard keeps the robot from
+    /// turning away from a lagging chair, not from facing it. Typical 0.05–0.2; default 0.1.
+    #[serde(default = "default_guard_bearing_limit")]
+    pub guard_bearing_limit_rad: f64,
     /// The forward command slows down while the chair veers: with the chair's heading in {T}
     /// `gap` beyond −β, the tracked forward command (and its acceleration feed-forward) is
     /// scaled by `s`, which moves at `veer_slowdown_rate_per_s` toward
@@ -284,6 +289,7 @@ impl PushingControllerConfig {
         )?;
         non_negative("heading_bearing_band_rad", self.heading_bearing_band_rad)?;
         non_negative("relative_heading_band_rad", self.relative_heading_band_rad)?;
+        non_negative("guard_bearing_limit_rad", self.guard_bearing_limit_rad)?;
         let [b0, b1] = self.veer_slowdown_rad;
         non_negative("veer_slowdown_rad[0]", b0)?;
         if b1 != 0.0 || b0 != 0.0 {
@@ -338,6 +344,10 @@ impl PushingControllerConfig {
             (None, _) => Ok(()),
         }
     }
+}
+
+fn default_guard_bearing_limit() -> f64 {
+    0.1
 }
 
 fn default_veer_rate() -> f64 {
@@ -959,8 +969,15 @@ impl PushingController {
                 };
                 // the whole turn is guarded, not only its feed-forward: a bearing held off the
                 // axis (the ball displaced by the lateral lean against a chair that does not
-                // turn) otherwise turned the robot on at 0.08 rad/s (suite seed 48)
-                input.frame_yaw_rad + gap.map_or(turn, |g| self.guarded_turn(turn, g))
+                // turn) otherwise turned the robot on at 0.08 rad/s (suite seed 48). But the
+                // bearing beyond `guard_bearing_limit_rad` is always closed: the axle far off the
+                // robot's axis stretches the arms sideways (perturbed seed 728: held at a
+                // 0.6 rad bearing, a grasp force spike of 666 N)
+                let lim = self.cfg.guard_bearing_limit_rad;
+                let far = rel.bearing_rad - rel.bearing_rad.clamp(-lim, lim);
+                input.frame_yaw_rad
+                    + far
+                    + gap.map_or(turn - far, |g| self.guarded_turn(turn - far, g))
             }
             _ => chair.heading_rad + steer.beta_rad,
         };

@@ -1139,6 +1139,51 @@ fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair()
     }
 }
 
+/// What broke (perturbed suite, constrained seed 728: a 100 N body push, an arm drop-out, a 69 N
+/// chair push): the heading guard held the reference while the axle's bearing grew to 0.6 rad,
+/// the arms were stretched sideways and one grasp force spiked to 666 N (10.4× the limit). The
+/// bearing beyond `guard_bearing_limit_rad` is closed whatever the guard says: here the chair
+/// lags 0.3 rad (beyond the band) and its axle lies 0.3 rad to the left — turning left to face
+/// it widens the gap, so the guard keeps the part within the limit and passes the rest.
+#[test]
+fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let cfg = *c.config();
+        assert_eq!(cfg.guard_bearing_limit_rad, 0.1, "{f:?}: default");
+        let mut bad = cfg;
+        bad.guard_bearing_limit_rad = -0.1;
+        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("guard_bearing_limit_rad"), "{f:?}: {err}");
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let mut i = input(0.01, 0.3, &chair);
+        let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
+        // the hands 0.15 m to the left: the axle's bearing ≈ atan(0.15 / 0.46)
+        for p in &mut h {
+            p[1] += 0.15;
+        }
+        i.hands_t_m = Some(h);
+        i.command.omega_rad_s = 0.0;
+        i.frame_yaw_rad = 0.7;
+        let o = c.step(&i, 0.01);
+        let rel = o.chair_relative.expect("hands");
+        assert!(rel.heading_t_rad + o.steering.beta_rad < -cfg.relative_heading_band_rad);
+        let b = rel.bearing_rad;
+        assert!(b > 0.25, "{f:?}: fixture bearing {b}");
+        let want = 0.7 + (b - cfg.guard_bearing_limit_rad);
+        assert!(
+            (o.balance.yaw_rad - want).abs() < 1e-12,
+            "{f:?}: heading {} expected {want} (bearing {b})",
+            o.balance.yaw_rad
+        );
+    }
+}
+
 /// What broke (the constraint suite, seed 107: 133 kg, its CoM 0.09 m to the left, rolling
 /// resistance ×2.6): pushed forward, the chair yawed left against a right-turn command (its more
 /// loaded wheel's resistance), the lateral lean sat on its bound, β was held by the lead limit,

@@ -1104,6 +1104,27 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
     }
 }
 
+/// One tick of a fresh controller with `cfg`: the chair 0.3 rad clockwise in {T} (its axle on
+/// the robot's axis) and then the hands shifted `dy_m` to the left, no commanded turn, the
+/// frame at 0.7 rad.
+fn lagging_chair_tick(
+    cfg: PushingControllerConfig,
+    chair: &WheelchairModel,
+    dy_m: f64,
+) -> attendant_control::pushing::PushingControllerOutput {
+    let mut c = PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+        .expect("controller");
+    let mut i = input(0.01, 0.3, chair);
+    let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
+    for p in &mut h {
+        p[1] += dy_m;
+    }
+    i.hands_t_m = Some(h);
+    i.command.omega_rad_s = 0.0;
+    i.frame_yaw_rad = 0.7;
+    c.step(&i, 0.01)
+}
+
 /// The bearing's closure is guarded too (suite seed 48): the chair 0.3 rad clockwise in {T},
 /// its axle 3 cm to the left of the robot's x axis, no commanded turn — the unguarded heading
 /// turns left to face the axle (widening the gap), the guarded one holds.
@@ -1114,18 +1135,7 @@ fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair()
         let run = |band: f64| {
             let mut cfg = *c.config();
             cfg.relative_heading_band_rad = band;
-            let mut c =
-                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
-                    .expect("controller");
-            let mut i = input(0.01, 0.3, &chair);
-            let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
-            for p in &mut h {
-                p[1] += 0.03;
-            }
-            i.hands_t_m = Some(h);
-            i.command.omega_rad_s = 0.0;
-            i.frame_yaw_rad = 0.7;
-            c.step(&i, 0.01)
+            lagging_chair_tick(cfg, &chair, 0.03)
         };
         let (on, off) = (run(c.config().relative_heading_band_rad), run(0.0));
         let b = on.chair_relative.expect("hands").bearing_rad;
@@ -1158,19 +1168,8 @@ fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
             .map(|e| e.to_string())
             .unwrap_or_default();
         assert!(err.contains("guard_bearing_limit_rad"), "{f:?}: {err}");
-        let mut c =
-            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
-                .expect("controller");
-        let mut i = input(0.01, 0.3, &chair);
-        let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
         // the hands 0.15 m to the left: the axle's bearing ≈ atan(0.15 / 0.46)
-        for p in &mut h {
-            p[1] += 0.15;
-        }
-        i.hands_t_m = Some(h);
-        i.command.omega_rad_s = 0.0;
-        i.frame_yaw_rad = 0.7;
-        let o = c.step(&i, 0.01);
+        let o = lagging_chair_tick(cfg, &chair, 0.15);
         let rel = o.chair_relative.expect("hands");
         assert!(rel.heading_t_rad + o.steering.beta_rad < -cfg.relative_heading_band_rad);
         let b = rel.bearing_rad;

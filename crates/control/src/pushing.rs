@@ -951,9 +951,8 @@ impl PushingController {
         // hands about the ball centre and turned the chair further (found in simulation).
         // the chair's heading in {T} beyond the one the steering asks (−β): beyond
         // `relative_heading_band_rad` the robot does not turn further away from it
-        let gap = relative.map(|r| r.heading_t_rad + steer.beta_rad);
-        let yaw_rate_ff = match gap {
-            Some(gap) => self.guarded_turn(cmd.omega_rad_s, gap),
+        let yaw_rate_ff = match relative {
+            Some(rel) => self.guarded_turn(cmd.omega_rad_s, rel.heading_t_rad + steer.beta_rad),
             None => cmd.omega_rad_s,
         };
         let heading = match relative {
@@ -975,9 +974,8 @@ impl PushingController {
                 // 0.6 rad bearing, a grasp force spike of 666 N)
                 let lim = self.cfg.guard_bearing_limit_rad;
                 let far = rel.bearing_rad - rel.bearing_rad.clamp(-lim, lim);
-                input.frame_yaw_rad
-                    + far
-                    + gap.map_or(turn - far, |g| self.guarded_turn(turn - far, g))
+                let gap = rel.heading_t_rad + steer.beta_rad;
+                input.frame_yaw_rad + far + self.guarded_turn(turn - far, gap)
             }
             _ => chair.heading_rad + steer.beta_rad,
         };

@@ -63,6 +63,7 @@ fn input(k: u64, chair: &WheelchairModel) -> PushingControllerInput {
         hands_t_m: Some([[0.38, 0.21, 0.81], [0.38, -0.21, 0.81]]),
         frame_yaw_rad: 0.0,
         com_lean_rad: None,
+        body_yaw_rad: None,
     }
 }
 

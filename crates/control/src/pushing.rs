@@ -224,6 +224,17 @@ pub struct PushingControllerConfig {
     /// turning away from a lagging chair, not from facing it. Typical 0.05–0.2; default 0.1.
     #[serde(default = "default_guard_bearing_limit")]
     pub guard_bearing_limit_rad: f64,
+    /// How far the heading reference may lead the measured body yaw, rad; 0 = off. The yaw
+    /// drive's PD saturates at `yaw_torque_limit / yaw_kp` (20 / 200 = 0.1 rad), and the arms,
+    /// whose targets turn with the reference, can out-pull it (two hands at the 80 N limit
+    /// 0.4 m ahead of the yaw axis: ≈ 64 N·m against 20 N·m); a reference that runs on past a
+    /// body that cannot follow stores the difference in the arms' springs, and the body is
+    /// then whipped round with the chair (perturbed suite seed 250: the reference 0.66 rad
+    /// ahead of the body, the body swinging ±1 rad at 0.55 Hz, a grasp force of 707 N).
+    /// Shipped 0.1 (0.2 measured a little worse, docs/constraint-suite.md); the experiments'
+    /// runs never reach it. Typical 0.1–0.3.
+    #[serde(default)]
+    pub heading_lead_limit_rad: f64,
     /// The forward command slows down while the chair veers: with the chair's heading in {T}
     /// `gap` beyond −β, the tracked forward command (and its acceleration feed-forward) is
     /// scaled by `s`, which moves at `veer_slowdown_rate_per_s` toward
@@ -290,6 +301,7 @@ impl PushingControllerConfig {
         non_negative("heading_bearing_band_rad", self.heading_bearing_band_rad)?;
         non_negative("relative_heading_band_rad", self.relative_heading_band_rad)?;
         non_negative("guard_bearing_limit_rad", self.guard_bearing_limit_rad)?;
+        non_negative("heading_lead_limit_rad", self.heading_lead_limit_rad)?;
         let [b0, b1] = self.veer_slowdown_rad;
         non_negative("veer_slowdown_rad[0]", b0)?;
         if b1 != 0.0 || b0 != 0.0 {
@@ -393,6 +405,9 @@ pub struct PushingControllerInput {
     pub hands_t_m: Option<[[f64; 3]; 2]>,
     /// Heading of the current target frame {T} in {I} (the last commanded body yaw), rad.
     pub frame_yaw_rad: f64,
+    /// Measured body yaw in {I} (the IMU's, fresh), rad; `None` if unknown (the heading
+    /// reference is then not held to it, `heading_lead_limit_rad`).
+    pub body_yaw_rad: Option<f64>,
     /// Measured CoM lean [x, y] in the heading frame (the balancer's estimate), rad; `None` if
     /// unknown (the MPC's lean observer then runs on its model alone).
     pub com_lean_rad: Option<[f64; 2]>,
@@ -979,6 +994,9 @@ impl PushingController {
             }
             _ => chair.heading_rad + steer.beta_rad,
         };
+        // the reference held within `heading_lead_limit_rad` of the body that has to follow it;
+        // the yaw-rate feed-forward is dropped while it is held and would lead further
+        let (heading, yaw_rate_ff) = self.held_to_body(heading, yaw_rate_ff, input.body_yaw_rad);
         let targets = ee_targets_t_m(
             steer.beta_rad,
             self.cfg.standoff_axle_m,
@@ -1102,6 +1120,26 @@ impl PushingController {
             0.0
         } else {
             turn
+        }
+    }
+
+    /// The heading reference (rad, {I}) and its yaw-rate feed-forward (rad/s), held within
+    /// `heading_lead_limit_rad` of the measured body yaw (the difference taken on the circle,
+    /// so a wrapped IMU yaw does not matter); unchanged when the limit is off or the yaw is
+    /// unknown or not finite.
+    fn held_to_body(&self, heading: f64, yaw_rate: f64, body_yaw_rad: Option<f64>) -> (f64, f64) {
+        let lim = self.cfg.heading_lead_limit_rad;
+        match body_yaw_rad {
+            Some(y) if lim > 0.0 && y.is_finite() && heading.is_finite() => {
+                let lead = crate::balance::wrap_angle(heading - y);
+                if lead.abs() <= lim {
+                    return (heading, yaw_rate);
+                }
+                let held = heading - (lead - lead.clamp(-lim, lim));
+                let rate = if yaw_rate * lead > 0.0 { 0.0 } else { yaw_rate };
+                (held, rate)
+            }
+            _ => (heading, yaw_rate),
         }
     }
 

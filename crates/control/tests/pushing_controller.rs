@@ -84,6 +84,7 @@ fn input(t: f64, v: f64, chair: &WheelchairModel) -> PushingControllerInput {
         hands_t_m: Some([[0.38, 0.21, 0.81], [0.38, -0.21, 0.81]]),
         frame_yaw_rad: 0.0,
         com_lean_rad: None,
+        body_yaw_rad: None,
     }
 }
 
@@ -1180,6 +1181,85 @@ fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
             "{f:?}: heading {} expected {want} (bearing {b})",
             o.balance.yaw_rad
         );
+    }
+}
+
+/// The heading reference is held within `heading_lead_limit_rad` of the measured body yaw
+/// (perturbed suite seed 250: the reference ran 0.66 rad ahead of a body its yaw drive could
+/// not turn against the arms, and the body, swinging about it, whipped the chair round — a
+/// 707 N grasp force). The fixture's heading wants 0.7 + 0.21 rad (the far bearing's closure);
+/// with the body at 0.7 − δ the reference is 0.7 − δ + limit whenever that is nearer, the
+/// difference taken on the circle (a wrapped IMU yaw gives the same), the yaw-rate
+/// feed-forward dropped only when it would lead further; an unknown or non-finite yaw leaves
+/// the reference alone, and a negative limit is a named config error.
+#[test]
+fn the_heading_reference_is_held_within_its_lead_of_the_body_yaw() {
+    use std::f64::consts::TAU;
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let cfg = *c.config();
+        assert_eq!(cfg.heading_lead_limit_rad, 0.1, "{f:?}: shipped");
+        let mut bad = cfg;
+        bad.heading_lead_limit_rad = -0.1;
+        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains("heading_lead_limit_rad"), "{f:?}: {err}");
+        let lim = cfg.heading_lead_limit_rad;
+        let tick = |body: Option<f64>, omega: f64| {
+            let mut c =
+                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                    .expect("controller");
+            let mut i = input(0.01, 0.3, &chair);
+            let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
+            for p in &mut h {
+                p[1] += 0.15;
+            }
+            i.hands_t_m = Some(h);
+            i.command.omega_rad_s = omega;
+            i.frame_yaw_rad = 0.7;
+            i.body_yaw_rad = body;
+            c.step(&i, 0.01)
+        };
+        let free = tick(None, 0.0).balance.yaw_rad;
+        assert!(free > 0.7 + lim + 0.005, "{f:?}: fixture heading {free}");
+        assert_eq!(tick(Some(f64::NAN), 0.0).balance.yaw_rad, free, "{f:?}");
+        // the body where the frame is: the reference leads it by the limit
+        for body in [0.7, 0.7 - TAU, 0.7 + 2.0 * TAU] {
+            let o = tick(Some(body), 0.0);
+            assert!(
+                (o.balance.yaw_rad - (0.7 + lim)).abs() < 1e-12,
+                "{f:?}: body {body}: heading {}",
+                o.balance.yaw_rad
+            );
+        }
+        // the body 0.3 rad behind
+        let o = tick(Some(0.4), 0.0);
+        assert!((o.balance.yaw_rad - (0.4 + lim)).abs() < 1e-12, "{f:?}");
+        // a body ahead of the wanted heading holds it the other way
+        let o = tick(Some(free + 0.5), 0.0);
+        assert!(
+            (o.balance.yaw_rad - (free + 0.5 - lim)).abs() < 1e-12,
+            "{f:?}"
+        );
+        // within the limit nothing changes
+        assert_eq!(
+            tick(Some(free - 0.5 * lim), 0.0).balance.yaw_rad,
+            free,
+            "{f:?}"
+        );
+        // the feed-forward (a turn of −0.3 rad/s, which narrows the gap and so passes the
+        // guard): kept while the reference is held leading the body, dropped while it is held
+        // behind the body and the turn would take it further behind
+        assert_eq!(tick(None, -0.3).balance.yaw_rate_rad_s, -0.3, "{f:?}");
+        assert_eq!(tick(Some(0.7), -0.3).balance.yaw_rate_rad_s, -0.3, "{f:?}");
+        let behind = tick(Some(free + 0.5), -0.3);
+        assert!(
+            (behind.balance.yaw_rad - (free + 0.5 - lim)).abs() < 1e-12,
+            "{f:?}"
+        );
+        assert_eq!(behind.balance.yaw_rate_rad_s, 0.0, "{f:?}");
     }
 }
 

@@ -293,14 +293,39 @@ fn regression_stuck_off_centre_chairs_were_left_behind_by_the_turning_robot() {
     ]);
 }
 
+/// What broke (fifteenth session, traced; perturbed seed 250: 94.5 kg, rolling resistance ×2.75,
+/// an 88 N push on the body): the push yawed the body, whose yaw drive (20 N·m) the arms out-pull,
+/// while the heading reference ran on — 0.66 rad ahead of the body at 6.55 s, closing a bearing
+/// the hands' own tracking error held beyond the guard's limit — and the body swung ±1 rad about
+/// it at 0.55 Hz until it whipped the chair round: a grasp force of 707 N. Worst arm force / limit
+/// without the limit, baseline / constrained / MPC: seed 250 8.92 / 9.39 / 7.45, seed 952 (126.8 kg,
+/// a 64 N push) 3.85 / 3.53 / 9.10, the MPC's seed 222 9.03; with `heading_lead_limit_rad` = 0.1
+/// 0.81–1.03, and every achieved limit holds.
+#[test]
+fn regression_a_heading_reference_run_ahead_of_the_body_whipped_the_chair_round() {
+    check_achieved_perturbed(
+        &[
+            (Variant::ALL[0], &[250_u64, 952][..]),
+            (Variant::ALL[1], &[250_u64, 952][..]),
+            (Variant::ALL[2], &[250_u64, 952, 222][..]),
+        ],
+        true,
+    );
+}
+
 /// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
 /// while any breaks an achieved limit.
 fn check_achieved(cases: &[(Variant, &[u64])]) {
+    check_achieved_perturbed(cases, false)
+}
+
+/// [`check_achieved`], perturbed (pushes, noise, a drop-out) if `perturb`.
+fn check_achieved_perturbed(cases: &[(Variant, &[u64])], perturb: bool) {
     let template = template();
     let mut failed = Vec::new();
     for &(v, seeds) in cases {
         for &seed in seeds {
-            let case = draw(&template, v, seed, false).expect("case");
+            let case = draw(&template, v, seed, perturb).expect("case");
             let r = run(&case, Tolerances::default()).expect("run");
             println!(
                 "{} seed {seed}: arm force {:.2}× limit, end-effector displacement {:.2}× margin; {}",

@@ -216,7 +216,10 @@ pub struct PushingControllerConfig {
     /// behind by a robot that turns at the command, its hands dragged 0.2–0.35 m from their
     /// targets (the constraint suite's seed 244: the robot at +0.86 rad, the chair at +0.03).
     /// Shipped 0.2 (0.05 stalled turning in place: 0.31 → 0.05 rad/s, a normal turn holds the
-    /// chair that far behind the hands). Typical 0.15–0.3.
+    /// chair that far behind the hands). With the guard on, a turn that would take the chair's
+    /// heading in {T} further beyond the steering's β limit is held as well (the band, measured
+    /// from −β, otherwise lets the hands hold the chair at the β limit + the band).
+    /// Typical 0.15–0.3.
     #[serde(default)]
     pub relative_heading_band_rad: f64,
     /// The part of the axle's bearing beyond ± this is closed even while the heading guard
@@ -967,7 +970,11 @@ impl PushingController {
         // the chair's heading in {T} beyond the one the steering asks (−β): beyond
         // `relative_heading_band_rad` the robot does not turn further away from it
         let yaw_rate_ff = match relative {
-            Some(rel) => self.guarded_turn(cmd.omega_rad_s, rel.heading_t_rad + steer.beta_rad),
+            Some(rel) => self.guarded_turn(
+                cmd.omega_rad_s,
+                rel.heading_t_rad + steer.beta_rad,
+                rel.heading_t_rad,
+            ),
             None => cmd.omega_rad_s,
         };
         let heading = match relative {
@@ -990,7 +997,7 @@ impl PushingController {
                 let lim = self.cfg.guard_bearing_limit_rad;
                 let far = rel.bearing_rad - rel.bearing_rad.clamp(-lim, lim);
                 let gap = rel.heading_t_rad + steer.beta_rad;
-                input.frame_yaw_rad + far + self.guarded_turn(turn - far, gap)
+                input.frame_yaw_rad + far + self.guarded_turn(turn - far, gap, rel.heading_t_rad)
             }
             _ => chair.heading_rad + steer.beta_rad,
         };
@@ -1113,10 +1120,19 @@ impl PushingController {
     /// A turn of the robot (a heading increment, rad, or a yaw rate, rad/s), or 0 while the
     /// chair's heading in {T} lies more than `relative_heading_band_rad` beyond −β (`gap_rad`
     /// = heading_t + β) and the turn would widen the gap (a robot turning by +δ moves the
-    /// chair's heading in {T} by −δ).
-    fn guarded_turn(&self, turn: f64, gap_rad: f64) -> f64 {
+    /// chair's heading in {T} by −δ) — or while that heading (`heading_t_rad`, the β the hands
+    /// hold) lies beyond the steering's β limit and the turn would take it further: with β at
+    /// its limit the band alone let the hands hold the chair at 35° + 0.2 rad (the MPC's seed
+    /// 192, turning in place against a stuck 140 kg chair: 0.70 rad against 35° + 5°).
+    fn guarded_turn(&self, turn: f64, gap_rad: f64, heading_t_rad: f64) -> f64 {
         let band = self.cfg.relative_heading_band_rad;
-        if band > 0.0 && gap_rad.abs() > band && turn * gap_rad < 0.0 {
+        if band <= 0.0 {
+            return turn;
+        }
+        let beta_limit_rad = self.cfg.steering.beta_limit_deg.to_radians();
+        if (gap_rad.abs() > band && turn * gap_rad < 0.0)
+            || (heading_t_rad.abs() > beta_limit_rad && turn * heading_t_rad < 0.0)
+        {
             0.0
         } else {
             turn

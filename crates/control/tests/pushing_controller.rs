@@ -1126,6 +1126,58 @@ fn lagging_chair_tick(
     c.step(&i, 0.01)
 }
 
+/// What broke (the constraint suite, the MPC's seed 192: turning in place at −0.39 rad/s
+/// against a stuck 128 kg chair): β followed the chair at its rate bound and the band, measured
+/// from −β, let the robot turn on until the hands held the chair at 35° + 0.2 rad (0.70 rad
+/// achieved against 35° + 5°). The guard now also holds a turn that would take the chair's
+/// heading in {T} further beyond the β limit itself. Isolated here with the band opened to
+/// 1 rad (so the band's own rule never acts): the chair at ±0.7 rad (beyond 35° = 0.611) holds
+/// the turn that widens it and passes the one that closes it; at ±0.5 rad both pass; with
+/// the guard off (band 0) nothing is held.
+#[test]
+fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let lim = c.config().steering.beta_limit_deg.to_radians();
+        assert!(
+            (lim - 35f64.to_radians()).abs() < 1e-12,
+            "{f:?}: shipped β limit"
+        );
+        for (a, omega, band, passes) in [
+            (0.7, -0.1, 1.0, false), // a right turn moves the chair's heading in {T} up
+            (0.7, 0.1, 1.0, true),
+            (-0.7, 0.1, 1.0, false),
+            (-0.7, -0.1, 1.0, true),
+            (0.5, -0.1, 1.0, true), // within the β limit
+            (-0.5, 0.1, 1.0, true),
+            (0.7, -0.1, 0.0, true), // the guard off
+        ] {
+            let mut cfg = *c.config();
+            cfg.relative_heading_band_rad = band;
+            let mut c =
+                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                    .expect("controller");
+            let mut i = input(0.01, 0.3, &chair);
+            i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
+            i.command.omega_rad_s = omega;
+            i.frame_yaw_rad = 0.7;
+            let o = c.step(&i, 0.01);
+            let h = o.chair_relative.expect("hands").heading_t_rad;
+            assert!((h - a).abs() < 1e-9, "{f:?}: fixture heading {h} for {a}");
+            let want = if passes { omega } else { 0.0 };
+            assert_eq!(
+                o.balance.yaw_rate_rad_s, want,
+                "{f:?} a {a} ω {omega} band {band}"
+            );
+            if passes {
+                assert_ne!(o.balance.yaw_rad, 0.7, "{f:?} a {a} ω {omega}: held");
+            } else {
+                assert_eq!(o.balance.yaw_rad, 0.7, "{f:?} a {a} ω {omega}: turned");
+            }
+        }
+    }
+}
+
 /// The bearing's closure is guarded too (suite seed 48): the chair 0.3 rad clockwise in {T},
 /// its axle 3 cm to the left of the robot's x axis, no commanded turn — the unguarded heading
 /// turns left to face the axle (widening the gap), the guarded one holds.

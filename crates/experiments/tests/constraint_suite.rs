@@ -313,6 +313,18 @@ fn regression_a_heading_reference_run_ahead_of_the_body_whipped_the_chair_round(
     );
 }
 
+/// What broke (fifteenth session, traced; the MPC's seed 192: 128 kg, turning in place at
+/// the shaper's −0.3 rad/s (−0.39 asked) against a chair that barely turned): β followed the chair at its rate bound, and
+/// the heading guard, whose band is measured from −β, let the robot turn on while β grew, until
+/// the hands held the chair at 0.70 rad in {T} against 35° + 5° = 0.698 (seeds 677, 685, 929:
+/// 0.6982–0.7000). With the guard also holding any turn that takes the chair beyond the β
+/// limit itself, every achieved limit holds. (Seed 526, 0.7000 rad, is another case — a chair
+/// that yaws faster than the robot turns — and still fails.)
+#[test]
+fn regression_the_mpc_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
+    check_achieved(&[(Variant::ALL[2], &[192_u64, 677, 685, 929][..])]);
+}
+
 /// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
 /// while any breaks an achieved limit.
 fn check_achieved(cases: &[(Variant, &[u64])]) {

@@ -1126,7 +1126,7 @@ fn lagging_chair_tick(
     c.step(&i, 0.01)
 }
 
-/// What broke (the constraint suite, the MPC's seed 192: turning in place at −0.39 rad/s
+/// What broke (the constraint suite, the MPC's seed 192: turning in place at −0.3 rad/s
 /// against a stuck 128 kg chair): β followed the chair at its rate bound and the band, measured
 /// from −β, let the robot turn on until the hands held the chair at 35° + 0.2 rad (0.70 rad
 /// achieved against 35° + 5°). The guard now also holds a turn that would take the chair's

@@ -313,9 +313,9 @@ fn regression_a_heading_reference_run_ahead_of_the_body_whipped_the_chair_round(
     );
 }
 
-/// What broke (fifteenth session, traced; the MPC's seed 192: 128 kg, turning in place at
-/// the shaper's −0.3 rad/s (−0.39 asked) against a chair that barely turned): β followed the chair at its rate bound, and
-/// the heading guard, whose band is measured from −β, let the robot turn on while β grew, until
+/// What broke (fifteenth session, traced; the MPC's seed 192: 128 kg, turning in place at the
+/// shaper's −0.3 rad/s (−0.39 asked) against a chair that barely turned): β followed the chair
+/// at its rate bound, and the heading guard, whose band is measured from −β, let the robot turn on while β grew, until
 /// the hands held the chair at 0.70 rad in {T} against 35° + 5° = 0.698 (seeds 677, 685, 929:
 /// 0.6982–0.7000). With the guard also holding any turn that takes the chair beyond the β
 /// limit itself, every achieved limit holds. (Seed 526, 0.7000 rad, is another case — a chair

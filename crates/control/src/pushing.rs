@@ -234,8 +234,8 @@ pub struct PushingControllerConfig {
     /// body that cannot follow stores the difference in the arms' springs, and the body is
     /// then whipped round with the chair (perturbed suite seed 250: the reference 0.66 rad
     /// ahead of the body, the body swinging ±1 rad at 0.55 Hz, a grasp force of 707 N).
-    /// Shipped 0.1 (0.2 measured a little worse, docs/constraint-suite.md); the experiments'
-    /// runs never reach it. Typical 0.1–0.3.
+    /// Shipped 0.1 (0.2 measured a little worse, docs/constraint-suite.md; both experiment
+    /// tables are identical to the printed digit with either). Typical 0.1–0.3.
     #[serde(default)]
     pub heading_lead_limit_rad: f64,
     /// The forward command slows down while the chair veers: with the chair's heading in {T}
@@ -1123,7 +1123,8 @@ impl PushingController {
     /// chair's heading in {T} by −δ) — or while that heading (`heading_t_rad`, the β the hands
     /// hold) lies beyond the steering's β limit and the turn would take it further: with β at
     /// its limit the band alone let the hands hold the chair at 35° + 0.2 rad (the MPC's seed
-    /// 192, turning in place against a stuck 140 kg chair: 0.70 rad against 35° + 5°).
+    /// 192, turning in place against a 128 kg payload that barely turned: 0.70 rad against
+    /// 35° + 5°).
     fn guarded_turn(&self, turn: f64, gap_rad: f64, heading_t_rad: f64) -> f64 {
         let band = self.cfg.relative_heading_band_rad;
         if band <= 0.0 {

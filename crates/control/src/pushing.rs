@@ -217,8 +217,9 @@ pub struct PushingControllerConfig {
     /// targets (the constraint suite's seed 244: the robot at +0.86 rad, the chair at +0.03).
     /// Shipped 0.2 (0.05 stalled turning in place: 0.31 → 0.05 rad/s, a normal turn holds the
     /// chair that far behind the hands). With the guard on, a turn that would take the chair's
-    /// heading in {T} further beyond the steering's β limit is held as well (the band, measured
-    /// from −β, otherwise lets the hands hold the chair at the β limit + the band).
+    /// heading in {T} further beyond the steering's β limit (or this band, if wider) is held as
+    /// well (the band, measured from −β, otherwise lets the hands hold the chair at the β limit
+    /// plus the band).
     /// Typical 0.15–0.3.
     #[serde(default)]
     pub relative_heading_band_rad: f64,
@@ -448,6 +449,36 @@ pub fn chair_from_hands(hands_t_m: &[[f64; 3]; 2], handle_offset_m: f64) -> Opti
         bearing_rad: axle[1].atan2(axle[0]),
         heading_t_rad: fwd[1].atan2(fwd[0]),
     })
+}
+
+/// The heading guard (`relative_heading_band_rad`): a turn of the robot (a heading increment,
+/// rad, or a yaw rate, rad/s) passes, or is 0 while the chair's heading in {T} lies more than
+/// `band_rad` beyond −β (`gap_rad` = heading_t + β) and the turn would widen the gap (a robot
+/// turning by +δ moves the chair's heading in {T} by −δ), or while that heading
+/// (`heading_t_rad`) lies beyond `max(beta_limit_rad, band_rad)` and the turn would take it
+/// further. The second rule keeps the hands from holding the chair at the β limit + the band
+/// once β has followed a stuck chair to its limit; it is never tighter than the band, so that
+/// with the steering off (a β limit near 0) the chair may still lag the robot by the band, as
+/// it must for the lateral lean to turn it (a hold at the β limit alone stopped the Fig. 6 run
+/// of `pushing_runs.rs` from turning at all). `band_rad` ≤ 0: every turn passes.
+pub fn heading_guard(
+    turn: f64,
+    gap_rad: f64,
+    heading_t_rad: f64,
+    band_rad: f64,
+    beta_limit_rad: f64,
+) -> f64 {
+    if band_rad <= 0.0 {
+        return turn;
+    }
+    let hold_rad = beta_limit_rad.max(band_rad);
+    if (gap_rad.abs() > band_rad && turn * gap_rad < 0.0)
+        || (heading_t_rad.abs() > hold_rad && turn * heading_t_rad < 0.0)
+    {
+        0.0
+    } else {
+        turn
+    }
 }
 
 /// The shaped command limited to lead the measured chair speeds by at most `lead` (a reference
@@ -1117,27 +1148,15 @@ impl PushingController {
         cmd.v_m_s *= self.veer_scale;
     }
 
-    /// A turn of the robot (a heading increment, rad, or a yaw rate, rad/s), or 0 while the
-    /// chair's heading in {T} lies more than `relative_heading_band_rad` beyond −β (`gap_rad`
-    /// = heading_t + β) and the turn would widen the gap (a robot turning by +δ moves the
-    /// chair's heading in {T} by −δ) — or while that heading (`heading_t_rad`, the β the hands
-    /// hold) lies beyond the steering's β limit and the turn would take it further: with β at
-    /// its limit the band alone let the hands hold the chair at 35° + 0.2 rad (the MPC's seed
-    /// 192, turning in place against a 128 kg payload that barely turned: 0.70 rad against
-    /// 35° + 5°).
+    /// [`heading_guard`] with this controller's band and β limit.
     fn guarded_turn(&self, turn: f64, gap_rad: f64, heading_t_rad: f64) -> f64 {
-        let band = self.cfg.relative_heading_band_rad;
-        if band <= 0.0 {
-            return turn;
-        }
-        let beta_limit_rad = self.cfg.steering.beta_limit_deg.to_radians();
-        if (gap_rad.abs() > band && turn * gap_rad < 0.0)
-            || (heading_t_rad.abs() > beta_limit_rad && turn * heading_t_rad < 0.0)
-        {
-            0.0
-        } else {
-            turn
-        }
+        heading_guard(
+            turn,
+            gap_rad,
+            heading_t_rad,
+            self.cfg.relative_heading_band_rad,
+            self.cfg.steering.beta_limit_deg.to_radians(),
+        )
     }
 
     /// The heading reference (rad, {I}) and its yaw-rate feed-forward (rad/s), held within

@@ -1130,52 +1130,83 @@ fn lagging_chair_tick(
 /// against a stuck 128 kg chair): β followed the chair at its rate bound and the band, measured
 /// from −β, let the robot turn on until the hands held the chair at 35° + 0.2 rad (0.70 rad
 /// achieved against 35° + 5°). The guard now also holds a turn that would take the chair's
-/// heading in {T} further beyond the β limit itself. Isolated here with the band opened to
-/// 1 rad (so the band's own rule never acts): the chair at ±0.7 rad (beyond 35° = 0.611) holds
-/// the turn that widens it and passes the one that closes it; at ±0.5 rad both pass; with
-/// the guard off (band 0) nothing is held.
+/// heading in {T} further beyond the β limit itself — never tighter than the band: the first
+/// version held at the β limit alone, and with the steering off (`pushing_runs.rs`'s Fig. 6 run,
+/// β limit 0.01°) the robot did not turn at all (0.001 rad/s against 0.2; found by CI).
+/// Checked on [`heading_guard`] itself (the rule isolated: the gap within the band) and
+/// through the controller.
 #[test]
 fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
+    use attendant_control::pushing::heading_guard;
+    let lim = 35f64.to_radians();
+    // the rule alone (gap within the band, β having followed the chair to −0.55 rad): the chair
+    // at ±0.7 rad in {T} holds the turn that widens it and passes the one that closes it; at
+    // ±0.5 rad both pass; a band ≤ 0 turns the guard off
+    for (turn, gap, h, band, passes) in [
+        (-0.1, 0.15, 0.7, 0.2, false), // a right turn moves the chair's heading in {T} up
+        (0.1, 0.15, 0.7, 0.2, true),
+        (0.1, -0.15, -0.7, 0.2, false),
+        (-0.1, -0.15, -0.7, 0.2, true),
+        (-0.1, 0.15, 0.5, 0.2, true), // within the β limit
+        (0.1, -0.15, -0.5, 0.2, true),
+        (-0.1, 0.15, 0.7, 0.0, true), // the guard off
+        (-0.1, 0.15, 0.7, 0.8, true), // a band wider than the β limit is the hold
+        (-0.1, 0.15, 0.9, 0.8, false),
+    ] {
+        let want = if passes { turn } else { 0.0 };
+        assert_eq!(
+            heading_guard(turn, gap, h, band, lim),
+            want,
+            "turn {turn} gap {gap} heading {h} band {band}"
+        );
+    }
+    // with the steering off (β limit 0.01°, as pushing_runs.rs's Fig. 6 run sets it) the hold is
+    // the band: the chair may lag by 0.15 rad (it must, for the lateral lean to turn it)
+    let off = 0.01f64.to_radians();
+    assert_eq!(heading_guard(-0.1, 0.15, 0.15, 0.2, off), -0.1);
+    assert_eq!(heading_guard(-0.1, 0.25, 0.25, 0.2, off), 0.0);
+    // through the controller, every formulation: the shipped guard holds a chair at ±0.7 rad
+    // and, with the steering off, passes a chair 0.15 rad behind
     for f in FormulationKind::ALL {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        let lim = c.config().steering.beta_limit_deg.to_radians();
+        let cfg = *c.config();
         assert!(
-            (lim - 35f64.to_radians()).abs() < 1e-12,
+            (cfg.steering.beta_limit_deg.to_radians() - lim).abs() < 1e-12,
             "{f:?}: shipped β limit"
         );
-        for (a, omega, band, passes) in [
-            (0.7, -0.1, 1.0, false), // a right turn moves the chair's heading in {T} up
-            (0.7, 0.1, 1.0, true),
-            (-0.7, 0.1, 1.0, false),
-            (-0.7, -0.1, 1.0, true),
-            (0.5, -0.1, 1.0, true), // within the β limit
-            (-0.5, 0.1, 1.0, true),
-            (0.7, -0.1, 0.0, true), // the guard off
-        ] {
-            let mut cfg = *c.config();
-            cfg.relative_heading_band_rad = band;
-            let mut c =
-                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
-                    .expect("controller");
-            let mut i = input(0.01, 0.3, &chair);
-            i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
-            i.command.omega_rad_s = omega;
-            i.frame_yaw_rad = 0.7;
-            let o = c.step(&i, 0.01);
+        for (a, omega, passes) in [(0.7, -0.1, false), (-0.7, 0.1, false), (0.7, 0.1, true)] {
+            let o = chair_at_tick(cfg, &chair, a, omega);
             let h = o.chair_relative.expect("hands").heading_t_rad;
             assert!((h - a).abs() < 1e-9, "{f:?}: fixture heading {h} for {a}");
             let want = if passes { omega } else { 0.0 };
-            assert_eq!(
-                o.balance.yaw_rate_rad_s, want,
-                "{f:?} a {a} ω {omega} band {band}"
-            );
-            if passes {
-                assert_ne!(o.balance.yaw_rad, 0.7, "{f:?} a {a} ω {omega}: held");
-            } else {
-                assert_eq!(o.balance.yaw_rad, 0.7, "{f:?} a {a} ω {omega}: turned");
-            }
+            assert_eq!(o.balance.yaw_rate_rad_s, want, "{f:?} a {a} ω {omega}");
+            assert_eq!(o.balance.yaw_rad == 0.7, !passes, "{f:?} a {a} ω {omega}");
+        }
+        let mut off_cfg = cfg;
+        off_cfg.steering.beta_limit_deg = 0.01;
+        for a in [0.15, -0.15] {
+            let omega = -0.1 * f64::signum(a);
+            let o = chair_at_tick(off_cfg, &chair, a, omega);
+            assert_eq!(o.balance.yaw_rate_rad_s, omega, "{f:?} steering off, a {a}");
         }
     }
+}
+
+/// One tick of a fresh controller with `cfg`: the hands hold the chair at `a` rad in {T} (axle
+/// on the x axis), the command turns at `omega` rad/s, the frame at 0.7 rad.
+fn chair_at_tick(
+    cfg: PushingControllerConfig,
+    chair: &WheelchairModel,
+    a: f64,
+    omega: f64,
+) -> attendant_control::pushing::PushingControllerOutput {
+    let mut c = PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+        .expect("controller");
+    let mut i = input(0.01, 0.3, chair);
+    i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
+    i.command.omega_rad_s = omega;
+    i.frame_yaw_rad = 0.7;
+    c.step(&i, 0.01)
 }
 
 /// The bearing's closure is guarded too (suite seed 48): the chair 0.3 rad clockwise in {T},

@@ -515,10 +515,7 @@ fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
         };
         let mut bad = *c.config();
         bad.yaw_integral_turn_rate_rad_s = -0.1;
-        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let err = rejected(bad, &chair);
         assert!(err.contains("yaw_integral_turn_rate_rad_s"), "{f:?}: {err}");
 
         // 2 s of a 0.2 rad/s turn at 0.3 m/s that the chair over-turns by 0.02 rad/s (or, with
@@ -1022,6 +1019,14 @@ fn regression_a_bad_tick_length_made_the_filtered_heading_nan() {
 /// The hands of `input` turned about their midpoint by `a` rad (the chair's heading in {T}) and
 /// shifted sideways so that the axle midpoint, `handle_offset_m` ahead of them, stays on the
 /// robot's x axis (its bearing 0).
+/// The error `PushingController::new` gives for `bad` (empty if it accepts it).
+fn rejected(bad: PushingControllerConfig, chair: &WheelchairModel) -> String {
+    PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default()
+}
+
 fn hands_turned(a: f64, handle_offset_m: f64) -> Option<[[f64; 3]; 2]> {
     let (s, c) = a.sin_cos();
     let y = -handle_offset_m * s;
@@ -1047,10 +1052,7 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
         assert_eq!(band, 0.2, "{f:?}: shipped band");
         let mut bad = *c.config();
         bad.relative_heading_band_rad = -0.1;
-        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let err = rejected(bad, &chair);
         assert!(err.contains("relative_heading_band_rad"), "{f:?}: {err}");
         for (a, omega, passes) in [
             (-0.3, 0.1, false), // the chair 0.3 rad clockwise in {T}, a left turn widens it
@@ -1247,10 +1249,7 @@ fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
         assert_eq!(cfg.guard_bearing_limit_rad, 0.1, "{f:?}: default");
         let mut bad = cfg;
         bad.guard_bearing_limit_rad = -0.1;
-        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let err = rejected(bad, &chair);
         assert!(err.contains("guard_bearing_limit_rad"), "{f:?}: {err}");
         // the hands 0.15 m to the left: the axle's bearing ≈ atan(0.15 / 0.46)
         let o = lagging_chair_tick(cfg, &chair, 0.15);
@@ -1284,10 +1283,7 @@ fn the_heading_reference_is_held_within_its_lead_of_the_body_yaw() {
         assert_eq!(cfg.heading_lead_limit_rad, 0.1, "{f:?}: shipped");
         let mut bad = cfg;
         bad.heading_lead_limit_rad = -0.1;
-        let err = PushingController::new(bad, robot(), chair.config().geometry, chair.parameters())
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let err = rejected(bad, &chair);
         assert!(err.contains("heading_lead_limit_rad"), "{f:?}: {err}");
         let lim = cfg.heading_lead_limit_rad;
         let tick = |body: Option<f64>, omega: f64| {

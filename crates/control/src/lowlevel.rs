@@ -153,10 +153,9 @@ impl LowLevel {
     ) -> (ActuatorCommand, LowLevelReport) {
         let t = frame.time_s;
         let stale = self.cfg.stale_after_s;
-        let fresh = |valid: bool, stamp: f64| valid && (t - stamp) <= stale && (t - stamp) >= -1e-9;
-        let imu_ok = fresh(frame.imu.valid, frame.imu.stamp_s);
-        let ball_ok = fresh(frame.ball.valid, frame.ball.stamp_s);
-        let arms_ok = fresh(frame.arms.valid, frame.arms.stamp_s);
+        let imu_ok = frame.imu.is_fresh(t, stale);
+        let ball_ok = frame.ball.is_fresh(t, stale);
+        let arms_ok = frame.arms.is_fresh(t, stale);
         self.report.balance_ran = false;
         self.report.impedance_ran = false;
         let imu = frame.imu.value;

@@ -452,8 +452,9 @@ pub fn chair_from_hands(hands_t_m: &[[f64; 3]; 2], handle_offset_m: f64) -> Opti
 }
 
 /// The heading guard (`relative_heading_band_rad`): a turn of the robot (a heading increment,
-/// rad, or a yaw rate, rad/s) passes, or is 0 while the chair's heading in {T} lies more than
-/// `band_rad` beyond −β (`gap_rad` = heading_t + β) and the turn would widen the gap (a robot
+/// rad, or a yaw rate, rad/s) passes, or is 0 while the chair's heading in {T}
+/// (`heading_t_rad`) lies more than `band_rad` beyond −β (the gap heading_t + β, `beta_rad`
+/// the steering's) and the turn would widen the gap (a robot
 /// turning by +δ moves the chair's heading in {T} by −δ), or while that heading
 /// (`heading_t_rad`) lies beyond `max(beta_limit_rad, band_rad)` and the turn would take it
 /// further. The second rule keeps the hands from holding the chair at the β limit + the band
@@ -463,14 +464,15 @@ pub fn chair_from_hands(hands_t_m: &[[f64; 3]; 2], handle_offset_m: f64) -> Opti
 /// of `pushing_runs.rs` from turning at all). `band_rad` ≤ 0: every turn passes.
 pub fn heading_guard(
     turn: f64,
-    gap_rad: f64,
     heading_t_rad: f64,
+    beta_rad: f64,
     band_rad: f64,
     beta_limit_rad: f64,
 ) -> f64 {
     if band_rad <= 0.0 {
         return turn;
     }
+    let gap_rad = heading_t_rad + beta_rad;
     let hold_rad = beta_limit_rad.max(band_rad);
     if (gap_rad.abs() > band_rad && turn * gap_rad < 0.0)
         || (heading_t_rad.abs() > hold_rad && turn * heading_t_rad < 0.0)
@@ -1001,11 +1003,7 @@ impl PushingController {
         // the chair's heading in {T} beyond the one the steering asks (−β): beyond
         // `relative_heading_band_rad` the robot does not turn further away from it
         let yaw_rate_ff = match relative {
-            Some(rel) => self.guarded_turn(
-                cmd.omega_rad_s,
-                rel.heading_t_rad + steer.beta_rad,
-                rel.heading_t_rad,
-            ),
+            Some(rel) => self.guarded_turn(cmd.omega_rad_s, rel.heading_t_rad, steer.beta_rad),
             None => cmd.omega_rad_s,
         };
         let heading = match relative {
@@ -1027,8 +1025,9 @@ impl PushingController {
                 // 0.6 rad bearing, a grasp force spike of 666 N)
                 let lim = self.cfg.guard_bearing_limit_rad;
                 let far = rel.bearing_rad - rel.bearing_rad.clamp(-lim, lim);
-                let gap = rel.heading_t_rad + steer.beta_rad;
-                input.frame_yaw_rad + far + self.guarded_turn(turn - far, gap, rel.heading_t_rad)
+                input.frame_yaw_rad
+                    + far
+                    + self.guarded_turn(turn - far, rel.heading_t_rad, steer.beta_rad)
             }
             _ => chair.heading_rad + steer.beta_rad,
         };
@@ -1149,11 +1148,11 @@ impl PushingController {
     }
 
     /// [`heading_guard`] with this controller's band and β limit.
-    fn guarded_turn(&self, turn: f64, gap_rad: f64, heading_t_rad: f64) -> f64 {
+    fn guarded_turn(&self, turn: f64, heading_t_rad: f64, beta_rad: f64) -> f64 {
         heading_guard(
             turn,
-            gap_rad,
             heading_t_rad,
+            beta_rad,
             self.cfg.relative_heading_band_rad,
             self.cfg.steering.beta_limit_deg.to_radians(),
         )

@@ -1064,18 +1064,7 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
             let run = |band: f64| {
                 let mut cfg = *c.config();
                 cfg.relative_heading_band_rad = band;
-                let mut c = PushingController::new(
-                    cfg,
-                    robot(),
-                    chair.config().geometry,
-                    chair.parameters(),
-                )
-                .expect("controller");
-                let mut i = input(0.01, 0.3, &chair);
-                i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
-                i.command.omega_rad_s = omega;
-                i.frame_yaw_rad = 0.7;
-                c.step(&i, 0.01)
+                chair_held_tick(cfg, &chair, a, 0.0, omega, None)
             };
             let (on, off) = (run(band), run(0.0));
             let rel = on.chair_relative.expect("hands");
@@ -1107,24 +1096,28 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
     }
 }
 
-/// One tick of a fresh controller with `cfg`: the chair 0.3 rad clockwise in {T} (its axle on
-/// the robot's axis) and then the hands shifted `dy_m` to the left, no commanded turn, the
-/// frame at 0.7 rad.
-fn lagging_chair_tick(
+/// One tick of a fresh controller with `cfg`: the hands hold the chair at `a` rad in {T} (its
+/// axle on the robot's axis), then shifted `dy_m` to the left; the command turns at `omega`
+/// rad/s, the frame at 0.7 rad, the measured body yaw `body_yaw_rad`.
+fn chair_held_tick(
     cfg: PushingControllerConfig,
     chair: &WheelchairModel,
+    a: f64,
     dy_m: f64,
+    omega: f64,
+    body_yaw_rad: Option<f64>,
 ) -> attendant_control::pushing::PushingControllerOutput {
     let mut c = PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
         .expect("controller");
     let mut i = input(0.01, 0.3, chair);
-    let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
+    let mut h = hands_turned(a, chair.config().geometry.handle_offset_m).expect("h");
     for p in &mut h {
         p[1] += dy_m;
     }
     i.hands_t_m = Some(h);
-    i.command.omega_rad_s = 0.0;
+    i.command.omega_rad_s = omega;
     i.frame_yaw_rad = 0.7;
+    i.body_yaw_rad = body_yaw_rad;
     c.step(&i, 0.01)
 }
 
@@ -1157,7 +1150,7 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
     ] {
         let want = if passes { turn } else { 0.0 };
         assert_eq!(
-            heading_guard(turn, gap, h, band, lim),
+            heading_guard(turn, h, gap - h, band, lim),
             want,
             "turn {turn} gap {gap} heading {h} band {band}"
         );
@@ -1165,8 +1158,8 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
     // with the steering off (β limit 0.01°, as pushing_runs.rs's Fig. 6 run sets it) the hold is
     // the band: the chair may lag by 0.15 rad (it must, for the lateral lean to turn it)
     let off = 0.01f64.to_radians();
-    assert_eq!(heading_guard(-0.1, 0.15, 0.15, 0.2, off), -0.1);
-    assert_eq!(heading_guard(-0.1, 0.25, 0.25, 0.2, off), 0.0);
+    assert_eq!(heading_guard(-0.1, 0.15, 0.0, 0.2, off), -0.1);
+    assert_eq!(heading_guard(-0.1, 0.25, 0.0, 0.2, off), 0.0);
     // through the controller, every formulation: the shipped guard holds a chair at ±0.7 rad
     // and, with the steering off, passes a chair 0.15 rad behind
     for f in FormulationKind::ALL {
@@ -1177,7 +1170,7 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
             "{f:?}: shipped β limit"
         );
         for (a, omega, passes) in [(0.7, -0.1, false), (-0.7, 0.1, false), (0.7, 0.1, true)] {
-            let o = chair_at_tick(cfg, &chair, a, omega);
+            let o = chair_held_tick(cfg, &chair, a, 0.0, omega, None);
             let h = o.chair_relative.expect("hands").heading_t_rad;
             assert!((h - a).abs() < 1e-9, "{f:?}: fixture heading {h} for {a}");
             let want = if passes { omega } else { 0.0 };
@@ -1188,27 +1181,10 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
         off_cfg.steering.beta_limit_deg = 0.01;
         for a in [0.15, -0.15] {
             let omega = -0.1 * f64::signum(a);
-            let o = chair_at_tick(off_cfg, &chair, a, omega);
+            let o = chair_held_tick(off_cfg, &chair, a, 0.0, omega, None);
             assert_eq!(o.balance.yaw_rate_rad_s, omega, "{f:?} steering off, a {a}");
         }
     }
-}
-
-/// One tick of a fresh controller with `cfg`: the hands hold the chair at `a` rad in {T} (axle
-/// on the x axis), the command turns at `omega` rad/s, the frame at 0.7 rad.
-fn chair_at_tick(
-    cfg: PushingControllerConfig,
-    chair: &WheelchairModel,
-    a: f64,
-    omega: f64,
-) -> attendant_control::pushing::PushingControllerOutput {
-    let mut c = PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
-        .expect("controller");
-    let mut i = input(0.01, 0.3, chair);
-    i.hands_t_m = hands_turned(a, chair.config().geometry.handle_offset_m);
-    i.command.omega_rad_s = omega;
-    i.frame_yaw_rad = 0.7;
-    c.step(&i, 0.01)
 }
 
 /// The bearing's closure is guarded too (suite seed 48): the chair 0.3 rad clockwise in {T},
@@ -1221,7 +1197,7 @@ fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair()
         let run = |band: f64| {
             let mut cfg = *c.config();
             cfg.relative_heading_band_rad = band;
-            lagging_chair_tick(cfg, &chair, 0.03)
+            chair_held_tick(cfg, &chair, -0.3, 0.03, 0.0, None)
         };
         let (on, off) = (run(c.config().relative_heading_band_rad), run(0.0));
         let b = on.chair_relative.expect("hands").bearing_rad;
@@ -1252,7 +1228,7 @@ fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
         let err = rejected(bad, &chair);
         assert!(err.contains("guard_bearing_limit_rad"), "{f:?}: {err}");
         // the hands 0.15 m to the left: the axle's bearing ≈ atan(0.15 / 0.46)
-        let o = lagging_chair_tick(cfg, &chair, 0.15);
+        let o = chair_held_tick(cfg, &chair, -0.3, 0.15, 0.0, None);
         let rel = o.chair_relative.expect("hands");
         assert!(rel.heading_t_rad + o.steering.beta_rad < -cfg.relative_heading_band_rad);
         let b = rel.bearing_rad;
@@ -1286,21 +1262,8 @@ fn the_heading_reference_is_held_within_its_lead_of_the_body_yaw() {
         let err = rejected(bad, &chair);
         assert!(err.contains("heading_lead_limit_rad"), "{f:?}: {err}");
         let lim = cfg.heading_lead_limit_rad;
-        let tick = |body: Option<f64>, omega: f64| {
-            let mut c =
-                PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
-                    .expect("controller");
-            let mut i = input(0.01, 0.3, &chair);
-            let mut h = hands_turned(-0.3, chair.config().geometry.handle_offset_m).expect("h");
-            for p in &mut h {
-                p[1] += 0.15;
-            }
-            i.hands_t_m = Some(h);
-            i.command.omega_rad_s = omega;
-            i.frame_yaw_rad = 0.7;
-            i.body_yaw_rad = body;
-            c.step(&i, 0.01)
-        };
+        let tick =
+            |body: Option<f64>, omega: f64| chair_held_tick(cfg, &chair, -0.3, 0.15, omega, body);
         let free = tick(None, 0.0).balance.yaw_rad;
         assert!(free > 0.7 + lim + 0.005, "{f:?}: fixture heading {free}");
         assert_eq!(tick(Some(f64::NAN), 0.0).balance.yaw_rad, free, "{f:?}");

@@ -383,8 +383,9 @@ impl Runner {
                             | attendant_control::balance::BalanceStatus::LeanCommandClamped
                     )
                     .then_some(self.report.balance.com_lean_rad),
-                    body_yaw_rad: (frame.imu.valid
-                        && frame.imu.age_s(t) <= self.low.config().stale_after_s)
+                    body_yaw_rad: frame
+                        .imu
+                        .is_fresh(t, self.low.config().stale_after_s)
                         .then_some(frame.imu.value.yaw_rad),
                 };
                 let out = p.step(&input, dt);

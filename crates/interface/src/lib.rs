@@ -27,6 +27,13 @@ impl<T> Sample<T> {
     pub fn age_s(&self, now_s: f64) -> f64 {
         now_s - self.stamp_s
     }
+
+    /// Whether the sample arrived and, at time `now_s`, is at most `max_age_s` old and not from
+    /// the future (1 ns of clock jitter allowed).
+    pub fn is_fresh(&self, now_s: f64, max_age_s: f64) -> bool {
+        let age = self.age_s(now_s);
+        self.valid && age <= max_age_s && age >= -1e-9
+    }
 }
 
 /// Body attitude from the IMU.

@@ -68,6 +68,11 @@ pub struct BalanceConfig {
     pub fall_lean_rad: f64,
     /// Ball radius, m (from the robot description).
     pub ball_radius_m: f64,
+    /// Across an IMU gap, dead-reckon the lean through the body's linear lean response to the
+    /// balancer's own torque and to gravity ([`LeanResponseModel`]) instead of at the last
+    /// measured rates alone. The model comes from the robot description (`LowLevel` builds
+    /// it); without one (a bare [`Balancer::new`]) the flag changes nothing.
+    pub dead_reckon_with_model: bool,
 }
 
 impl BalanceConfig {
@@ -181,6 +186,50 @@ pub struct BalanceOutput {
     pub status: BalanceStatus,
 }
 
+/// The balanced body's lean response linearized at the upright, per plane [x, y]:
+/// `φ̈ = k_g ψ − k_τ τ` (docs/ballbot-dynamics.md "Lean response";
+/// `PlanarBallbotParams::linear_lean_response`). Used only across an IMU gap, in increments
+/// from the gap's start: `φ̈ = k_g (φ − φ₀) − k_τ (τ − τ₀)`, i.e. whatever held the body's
+/// acceleration at zero at the last sample (the chair, a push, friction) is held with it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LeanResponseModel {
+    /// `k_g = a m g l/(a c − b²)`, 1/s² (≈ 38–42 for our robot: the square of its 6.2–6.5 1/s pole).
+    pub gravity_gain_1_s2: [f64; 2],
+    /// `k_τ = (a + b)/(a c − b²)`, rad/s² per N·m (≈ 0.43–0.47 for our robot).
+    pub torque_gain_rad_s2_per_n_m: [f64; 2],
+}
+
+impl LeanResponseModel {
+    /// From the two planes' parameters [x, y].
+    pub fn from_planes(planes: &[attendant_model::ballbot::PlanarBallbotParams; 2]) -> Self {
+        let (gx, tx) = planes[0].linear_lean_response();
+        let (gy, ty) = planes[1].linear_lean_response();
+        Self {
+            gravity_gain_1_s2: [gx, gy],
+            torque_gain_rad_s2_per_n_m: [tx, ty],
+        }
+    }
+
+    fn validate(&self) -> Result<(), FieldError> {
+        for p in 0..2 {
+            non_negative("gravity_gain_1_s2", self.gravity_gain_1_s2[p])?;
+            non_negative(
+                "torque_gain_rad_s2_per_n_m",
+                self.torque_gain_rad_s2_per_n_m[p],
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The state an IMU gap is dead-reckoned from: the last measured lean and the torque applied
+/// after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct GapAnchor {
+    lean_rad: [f64; 2],
+    torque_n_m: [f64; 2],
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct PlaneState {
     integral: f64,
@@ -200,6 +249,9 @@ pub struct Balancer {
     last_imu: ImuReading,
     last_ball: BallEncoders,
     fallen: bool,
+    model: Option<LeanResponseModel>,
+    gap: Option<GapAnchor>,
+    last_torque_n_m: [f64; 2],
 }
 
 impl Balancer {
@@ -215,7 +267,24 @@ impl Balancer {
             last_imu: ImuReading::default(),
             last_ball: BallEncoders::default(),
             fallen: false,
+            model: None,
+            gap: None,
+            last_torque_n_m: [0.0; 2],
         })
+    }
+
+    /// A balancer that dead-reckons an IMU gap through `model` when
+    /// `cfg.dead_reckon_with_model` is set.
+    pub fn with_lean_model(
+        cfg: BalanceConfig,
+        model: LeanResponseModel,
+    ) -> Result<Self, FieldError> {
+        model.validate().map_err(|e| e.within("lean_model"))?;
+        let mut me = Self::new(cfg)?;
+        if cfg.dead_reckon_with_model {
+            me.model = Some(model);
+        }
+        Ok(me)
     }
 
     /// The configuration.
@@ -247,11 +316,31 @@ impl Balancer {
         let ball_ok = input.ball_valid && finite_ball(&input.ball);
         if imu_ok {
             self.last_imu = input.imu;
+            self.gap = None;
         } else {
             // across an IMU gap the angles are carried forward at the last measured rates
             // (dead reckoning) instead of frozen: a frozen lean under a 0.2 s drop-out with
-            // noise ×2.3 toppled the robot (suite seeds 360, 391; docs/constraint-suite.md)
+            // noise ×2.3 toppled the robot (suite seeds 360, 391; docs/constraint-suite.md).
+            // With a lean model the rates follow what the balancer's own torque and gravity do
+            // to the body since the gap began: at constant rates the balancer did not see its
+            // torque act, and the body's lean rate ran past its limit 120–180 ms into
+            // 160–197 ms gaps (perturbed constrained seeds 231, 372, 396, 438, 837).
             let m = &mut self.last_imu;
+            if let Some(model) = &self.model {
+                let anchor = *self.gap.get_or_insert(GapAnchor {
+                    lean_rad: [m.lean_x_rad, m.lean_y_rad],
+                    torque_n_m: self.last_torque_n_m,
+                });
+                let lean = [m.lean_x_rad, m.lean_y_rad];
+                let accel: [f64; 2] = std::array::from_fn(|p| {
+                    model.gravity_gain_1_s2[p] * (lean[p] - anchor.lean_rad[p])
+                        - model.torque_gain_rad_s2_per_n_m[p]
+                            * (self.last_torque_n_m[p] - anchor.torque_n_m[p])
+                });
+                // semi-implicit Euler: the rate first, the angle on the new rate
+                m.lean_x_rate_rad_s += accel[0] * dt;
+                m.lean_y_rate_rad_s += accel[1] * dt;
+            }
             m.lean_x_rad += m.lean_x_rate_rad_s * dt;
             m.lean_y_rad += m.lean_y_rate_rad_s * dt;
             m.yaw_rad += m.yaw_rate_rad_s * dt;
@@ -308,6 +397,7 @@ impl Balancer {
         };
         if self.fallen {
             out.status = BalanceStatus::Fallen;
+            self.last_torque_n_m = [0.0; 2];
             return out;
         }
         if cmd.release_position {
@@ -373,6 +463,7 @@ impl Balancer {
             + c.yaw_kd_n_m_s_per_rad * (cmd.yaw_rate_rad_s - imu.yaw_rate_rad_s))
             .clamp(-c.yaw_torque_limit_n_m, c.yaw_torque_limit_n_m);
         out.status = status;
+        self.last_torque_n_m = out.ball_torque_n_m;
         out
     }
 

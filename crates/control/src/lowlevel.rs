@@ -8,7 +8,9 @@ use attendant_model::robot::{RobotDescription, Side};
 use attendant_model::validate::positive;
 use serde::{Deserialize, Serialize};
 
-use crate::balance::{BalanceCommand, BalanceConfig, BalanceInput, BalanceOutput, Balancer};
+use crate::balance::{
+    BalanceCommand, BalanceConfig, BalanceInput, BalanceOutput, Balancer, LeanResponseModel,
+};
 use crate::com::{ComCompensator, ComEstimate};
 use crate::error::ControlError;
 use crate::impedance::{
@@ -107,7 +109,10 @@ impl LowLevel {
     ) -> Result<Self, ControlError> {
         cfg.validate()?;
         Ok(Self {
-            balancer: Balancer::new(cfg.balance)?,
+            balancer: Balancer::with_lean_model(
+                cfg.balance,
+                lean_model_at(robot, grasp_posture_rad)?,
+            )?,
             com: ComCompensator::new(robot)?,
             arms: [
                 ImpedanceController::new(cfg.impedance, robot, Side::Left, &grasp_posture_rad[1])?,
@@ -275,4 +280,28 @@ impl LowLevel {
         }
         (self.command, self.report)
     }
+}
+
+/// The body's linear lean response ([`LeanResponseModel`]) with the arms at `posture_rad`
+/// [left, right] — the pushing posture, where IMU gaps matter — from the robot description's
+/// mass properties above the ball.
+pub fn lean_model_at(
+    robot: &RobotDescription,
+    posture_rad: &[[f64; ARM_JOINTS]; 2],
+) -> Result<LeanResponseModel, ControlError> {
+    let mut q = vec![0.0; robot.full.nv()];
+    for (s, side) in Side::BOTH.iter().enumerate() {
+        for (j, name) in side.joint_names().iter().enumerate() {
+            let i = robot
+                .full
+                .joint_index(name)
+                .ok_or_else(|| FieldError::new(name.clone(), "joint missing from the robot"))?;
+            q[i] = posture_rad[s][j];
+        }
+    }
+    let above = robot.above_ball_mass_properties(&q)?;
+    Ok(LeanResponseModel::from_planes(&[
+        robot.planar_params(&above, true),
+        robot.planar_params(&above, false),
+    ]))
 }

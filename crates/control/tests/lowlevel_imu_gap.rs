@@ -63,7 +63,11 @@ fn joints(k: usize) -> [[f64; 7]; 2] {
 #[test]
 fn regression_the_arm_torques_froze_across_an_imu_gap() {
     let robot = common::robot();
-    let cfg = common::lowlevel_config();
+    // the reference below extrapolates the IMU at its last rate: the balancer's model-based
+    // dead reckoning (which lets its own torque move the lean; tests/balance_imu_gap.rs) is
+    // off here, the arms are what this checks
+    let mut cfg = common::lowlevel_config();
+    cfg.balance.dead_reckon_with_model = false;
     let sp = setpoint();
     // `gap`: the IMU stops at 0.1 s (its last sample stays in the frame, ageing);
     // `truth`: the same run with an IMU that goes on reporting what dead reckoning should give:

@@ -86,17 +86,26 @@ fn assert_no_allocation(mut low: LowLevel, mut frame: SensorFrame, sp: LowLevelS
     // first tick outside the measurement (nothing is lazily allocated, but be fair)
     let _ = low.step(&frame, &sp);
     let mut last = None;
+    let mut dead_reckoned = 0;
     let info = allocation_counter::measure(|| {
         for k in 1..=1000 {
             let t = k as f64 * 1e-3;
             frame.time_s = t;
-            frame.imu.stamp_s = t;
+            // a 0.2 s IMU gap (ticks 400–599: the sample ages past `stale_after_s`) runs the
+            // balancer's dead reckoning through its lean model and the arms on its estimate
+            if !(400..600).contains(&k) {
+                frame.imu.stamp_s = t;
+            }
             frame.ball.stamp_s = t;
             frame.arms.stamp_s = t;
             frame.imu.value.lean_x_rad = 0.01 * (3.0 * t).sin();
             last = Some(low.step(&frame, &sp));
+            if last.is_some_and(|(_, r)| r.body_dead_reckoned) {
+                dead_reckoned += 1;
+            }
         }
     });
+    assert!(dead_reckoned > 150, "the gap ran {dead_reckoned} ticks");
     let (cmd, report) = last.expect("ran");
     assert!(cmd.is_finite() && report.impedance_ran);
     assert!(

@@ -313,6 +313,23 @@ fn regression_a_heading_reference_run_ahead_of_the_body_whipped_the_chair_round(
     );
 }
 
+/// What broke (fifteenth session's 1000-run perturbed suite): every lean-rate failure of the
+/// constrained formulation — seeds 231, 372, 396, 438, 837 — fell 120–180 ms into an IMU
+/// drop-out of 160–197 ms, while the balancer dead-reckoned the lean at its last measured rates
+/// and did not see its own torque act on the body (true lean rate up to 0.78 rad/s against
+/// 0.5 + 0.2). With the lean dead-reckoned through the body's linear response to that torque
+/// (`dead_reckon_with_model`, docs/balancing.md), every achieved limit holds.
+#[test]
+fn regression_the_lean_rate_ran_past_its_limit_in_an_imu_gap() {
+    check_achieved_perturbed(
+        &[
+            (Variant::ALL[0], &[231_u64][..]),
+            (Variant::ALL[1], &[231_u64, 372, 396, 438, 837][..]),
+        ],
+        true,
+    );
+}
+
 /// What broke (fifteenth session, traced; the MPC's seed 192: 128 kg, turning in place at the
 /// shaper's −0.3 rad/s (−0.39 asked) against a chair that barely turned): β followed the chair
 /// at its rate bound, and the heading guard, whose band is measured from −β, let the robot turn on while β grew, until

@@ -97,6 +97,18 @@ impl PlanarBallbotParams {
         (self.body_mass_kg * self.gravity_m_s2 * self.com_distance_m() * a / (a * c - b * b)).sqrt()
     }
 
+    /// The body's lean response linearized at the upright, frictionless, from `M q̈ = [τ, m g l ψ]`
+    /// in `(θ, φ)` (M⁻¹'s second row; docs/ballbot-dynamics.md "Lean response"):
+    /// `φ̈ = k_g ψ − k_τ τ` with `k_g = a m g l/(a c − b²)` (1/s², the square of
+    /// [`PlanarBallbotParams::unstable_pole_analytic`]) and `k_τ = (a + b)/(a c − b²)`
+    /// (rad/s² per N·m). Returns `(k_g, k_τ)`.
+    pub fn linear_lean_response(&self) -> (f64, f64) {
+        let (a, b, c) = (self.a(), self.b(), self.c());
+        let det = a * c - b * b;
+        let mgl = self.body_mass_kg * self.gravity_m_s2 * self.com_distance_m();
+        (a * mgl / det, (a + b) / det)
+    }
+
     /// The CoM lean that makes the ball accelerate at `accel_m_s2` at steady state (inverse of
     /// [`PlanarBallbotParams::ball_accel_for_constant_lean_m_s2`], by fixed-point iteration on
     /// `sin ψ = ẍ (a + b cos ψ) / (r m g l)`), rad. Saturates at ±60°.

@@ -71,6 +71,58 @@ fn linearized_open_loop_unstable_pole_equals_the_analytic_value() {
 }
 
 #[test]
+fn the_linear_lean_response_is_the_nonlinear_models_derivative_at_the_upright() {
+    // k_g = ∂φ̈/∂φ and k_τ = −∂φ̈/∂τ of the nonlinear forward dynamics (which solves the
+    // equations in (α, φ), not M⁻¹ in (θ, φ)), by central differences at the upright, in both
+    // planes and with the arms at zero and at a reaching posture
+    let r = robot();
+    let mut q = vec![0.0; r.full.nv()];
+    for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
+        for (j, name) in side.joint_names().iter().enumerate() {
+            let i = r.full.joint_index(name).expect("arm joint");
+            q[i] = if s == 0 { 0.3 } else { -0.2 } * (j as f64 + 1.0) / 7.0;
+        }
+    }
+    for q in [vec![0.0; r.full.nv()], q] {
+        let above = r.above_ball_mass_properties(&q).expect("mass properties");
+        for plane_x in [true, false] {
+            let mut p = r.planar_params(&above, plane_x);
+            p.drive_viscous_n_m_s_per_rad = 0.0;
+            p.drive_coulomb_n_m = 0.0;
+            let (k_g, k_tau) = p.linear_lean_response();
+            let x0 = [0.0, -p.com_angle_rad(), 0.0, 0.0];
+            let h = 1e-6;
+            let (mut xp, mut xm) = (x0, x0);
+            xp[1] += h;
+            xm[1] -= h;
+            let num_g = (deriv(&p, &xp, 0.0)[3] - deriv(&p, &xm, 0.0)[3]) / (2.0 * h);
+            let ht = 1e-3;
+            let num_tau = -(deriv(&p, &x0, ht)[3] - deriv(&p, &x0, -ht)[3]) / (2.0 * ht);
+            assert!(
+                (k_g - num_g).abs() < 1e-6 * k_g,
+                "plane x {plane_x}: k_g {k_g} vs {num_g}"
+            );
+            assert!(
+                (k_tau - num_tau).abs() < 1e-9 * k_tau,
+                "plane x {plane_x}: k_tau {k_tau} vs {num_tau}"
+            );
+            // k_g is the square of the open-loop unstable pole
+            let pole = p.unstable_pole_analytic();
+            assert!((k_g - pole * pole).abs() < 1e-9 * k_g);
+            // a torque that rolls the ball forward (+τ) tips the body back, and by more
+            // than a fixed pivot would (1/(I + m l²)): the ball also rolls back under it
+            let l = p.com_distance_m();
+            let pivot = 1.0 / (p.body_inertia_kg_m2 + p.body_mass_kg * l * l);
+            assert!(
+                k_tau > pivot && k_tau < 3.0,
+                "plane x {plane_x}: k_tau {k_tau} rad/s² per N·m (pivot {pivot})"
+            );
+            println!("plane x {plane_x}: k_g {k_g:.2} 1/s², k_tau {k_tau:.4} rad/s² per N·m");
+        }
+    }
+}
+
+#[test]
 fn without_torque_or_friction_energy_is_conserved() {
     let p = plane(true);
     let mut s = PlanarBallbotState {

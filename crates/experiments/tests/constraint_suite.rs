@@ -330,6 +330,19 @@ fn regression_the_lean_rate_ran_past_its_limit_in_an_imu_gap() {
     );
 }
 
+/// What broke (sixteenth session, printed every 2 ms where a grasp force passed 95–100 N): in
+/// the baseline's arm-force failures a shoulder joint j2 sat at or past its −2° stop while the
+/// impedance law's own task force was 30–60 N — braking or reversing a heavy chair, the body
+/// leant back beyond its target, the hands were pulled ahead of their targets and the arm
+/// stretched onto the stop, which then carried the handle's force (up to 114 N unperturbed, seed
+/// 677). With the baseline standing 0.45 m behind the axle instead of 0.46 (docs/pushing.md "The
+/// baseline 1 cm closer") these hold every achieved limit.
+#[test]
+fn regression_the_baseline_stretched_an_arm_onto_its_shoulder_stop() {
+    check_achieved(&[(Variant::ALL[0], &[677_u64][..])]);
+    check_achieved_perturbed(&[(Variant::ALL[0], &[153_u64, 309, 362, 367][..])], true);
+}
+
 /// What broke (fifteenth session, traced; the MPC's seed 192: 128 kg, turning in place at the
 /// shaper's −0.3 rad/s (−0.39 asked) against a chair that barely turned): β followed the chair
 /// at its rate bound, and the heading guard, whose band is measured from −β, let the robot turn on while β grew, until

@@ -289,17 +289,7 @@ pub fn lean_model_at(
     robot: &RobotDescription,
     posture_rad: &[[f64; ARM_JOINTS]; 2],
 ) -> Result<LeanResponseModel, ControlError> {
-    let mut q = vec![0.0; robot.full.nv()];
-    for (s, side) in Side::BOTH.iter().enumerate() {
-        for (j, name) in side.joint_names().iter().enumerate() {
-            let i = robot
-                .full
-                .joint_index(name)
-                .ok_or_else(|| FieldError::new(name.clone(), "joint missing from the robot"))?;
-            q[i] = posture_rad[s][j];
-        }
-    }
-    let above = robot.above_ball_mass_properties(&q)?;
+    let above = robot.above_ball_mass_properties_at_arms(posture_rad)?;
     Ok(LeanResponseModel::from_planes(&[
         robot.planar_params(&above, true),
         robot.planar_params(&above, false),

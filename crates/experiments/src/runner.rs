@@ -150,15 +150,7 @@ impl Runner {
         let (pushing, params) = match (&sc.pushing, &sc.wheelchair) {
             (Some(cfg), Some(chair)) => {
                 // the robot's mass distribution in the grasping posture
-                let mut q_full = vec![0.0; sc.robot.full.nv()];
-                for (s, side) in attendant_model::robot::Side::BOTH.iter().enumerate() {
-                    for (j, name) in side.joint_names().iter().enumerate() {
-                        if let Some(i) = sc.robot.full.joint_index(name) {
-                            q_full[i] = posture[s][j];
-                        }
-                    }
-                }
-                let above = sc.robot.above_ball_mass_properties(&q_full)?;
+                let above = sc.robot.above_ball_mass_properties_at_arms(&posture)?;
                 let k = sc.lowlevel.impedance.stiffness_n_per_m;
                 let robot = attendant_control::pushing::RobotPushParams {
                     mass_kg: above.mass_kg,

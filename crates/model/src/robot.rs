@@ -322,6 +322,27 @@ impl RobotDescription {
         Ok(self.full.mass_properties(&data, |_| true))
     }
 
+    /// [`RobotDescription::above_ball_mass_properties`] with the arms at `arms_q_rad`
+    /// [left, right] (rad, in [`Side::joint_names`] order) and every other joint at zero.
+    pub fn above_ball_mass_properties_at_arms(
+        &self,
+        arms_q_rad: &[[f64; 7]; 2],
+    ) -> Result<MassProperties, ModelError> {
+        let mut q = vec![0.0; self.full.nv()];
+        for (s, side) in Side::BOTH.iter().enumerate() {
+            for (j, name) in side.joint_names().iter().enumerate() {
+                let i = self.full.joint_index(name).ok_or_else(|| {
+                    urdf_error(
+                        &self.urdf_path,
+                        format!("`{name}` is missing from the robot model"),
+                    )
+                })?;
+                q[i] = arms_q_rad[s][j];
+            }
+        }
+        self.above_ball_mass_properties(&q)
+    }
+
     /// Parameters of one balancing plane for a given mass distribution above the ball.
     /// `plane_x`: the sagittal plane (lean toward +x); otherwise the frontal plane (toward +y).
     pub fn planar_params(&self, above: &MassProperties, plane_x: bool) -> PlanarBallbotParams {

@@ -82,6 +82,21 @@ pub struct ImpedanceConfig {
     /// B̄_r: the matching damper on the hands' relative error rate, N·s/m. Default 0.
     #[serde(default)]
     pub relative_damping_n_s_per_m: f64,
+    /// Whether the law shapes the hand's apparent inertia to M̄_d (Eq. 4 as the paper writes
+    /// it, `F* = Λ(ẍ_d − M̄_d⁻¹(B̄_d ė + K̄_d e) − …)`). Without force feedback that also scales
+    /// the static stiffness against an external force to `Λ M̄_d⁻¹ K̄_d`
+    /// (`M̄_d ë + B̄_d ė + K̄_d e = M̄_d Λ⁻¹ F_ext`): with Λ's eigenvalues 7.5, 0.93 and 0.62 kg at
+    /// the grasp posture and M̄_d = 4 kg, 1125, 140 and 93 N/m instead of 600. `false`: no
+    /// inertia shaping, `F* = Λ(ẍ_d − J̇q̇ − J_b q̈_b) − (B̄_d ė + K̄_d e)`, so the hand holds
+    /// `Λ ë + B̄_d ė + K̄_d e = F_ext` — the configured stiffness and damping whatever the
+    /// posture, the arm's own inertia Λ (M̄_d is then unused). See `docs/impedance.md`.
+    /// Default true.
+    #[serde(default = "default_inertia_shaping")]
+    pub inertia_shaping: bool,
+}
+
+fn default_inertia_shaping() -> bool {
+    true
 }
 
 impl ImpedanceConfig {
@@ -546,8 +561,12 @@ impl ImpedanceController {
         }
         // singularity-robust Λ for the task force (the projector below keeps the exact one)
         let lambda_task = clamp_inertia(&lambda_inv, self.cfg.max_task_inertia_kg);
-        let f_raw = lambda_task
-            * (xd_ddot - md_inv * (bd * e_dot + kd * e + coupling) - jdot_qdot - jb_qdd_b);
+        let f_raw = if self.cfg.inertia_shaping {
+            lambda_task
+                * (xd_ddot - md_inv * (bd * e_dot + kd * e + coupling) - jdot_qdot - jb_qdd_b)
+        } else {
+            lambda_task * (xd_ddot - jdot_qdot - jb_qdd_b) - (bd * e_dot + kd * e + coupling)
+        };
         if !f_raw.iter().all(|v| v.is_finite()) {
             return singular();
         }

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::balance::BalanceCommand;
 use crate::command::ShapedCommand;
 use crate::error::ControlError;
-use crate::impedance::EeTarget;
+use crate::impedance::{EeTarget, ImpedanceConfig};
 use crate::solver::{ClarabelConfig, ClarabelQp, ClosedForm, QpSolver, SolveResult, SolveStatus};
 use crate::steering::{Steering, SteeringConfig, SteeringOutput, ee_targets_t_m};
 
@@ -254,6 +254,11 @@ pub struct PushingControllerConfig {
     /// How fast the veer scale `s` moves, 1/s (1: from full command to a stop in 1 s).
     #[serde(default = "default_veer_rate")]
     pub veer_slowdown_rate_per_s: f64,
+    /// The arms' impedance settings this formulation is tuned with (each set field replaces
+    /// the low-level configuration's for runs of this formulation); empty: the low-level
+    /// configuration as it is.
+    #[serde(default)]
+    pub arms: ArmImpedanceOverride,
     /// A tracker sample older than this is stale, s.
     pub tracker_timeout_s: f64,
     /// When the optimizer fails, the lean decays toward zero at this rate, rad/s (never faster
@@ -376,6 +381,47 @@ fn default_heading_bearing_band() -> f64 {
 
 fn default_ball_velocity_lead() -> f64 {
     1e6
+}
+
+/// Low-level arm impedance settings a formulation is tuned with: each field set replaces the
+/// low-level configuration's [`ImpedanceConfig`] field for runs of that formulation.
+///
+/// Why a formulation would: Eq. 4's inertia shaping also scales the hands' static stiffness to
+/// `Λ M̄_d⁻¹ K̄_d` (≈ 120–1150 N/m at the grasp posture for the configured 600, and not diagonal
+/// in {H}); without it the hands hold `K̄_d` itself (docs/impedance.md "Static stiffness"). The
+/// MPC's arm-force and workspace rows plan with `K̄_d`; it runs the unshaped law with its own
+/// stiffness and damping (config/controller/pushing_mpc.toml, docs/constraint-suite.md
+/// seventeenth session). The quasi-static formulations keep the low-level configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmImpedanceOverride {
+    /// [`ImpedanceConfig::inertia_shaping`].
+    #[serde(default)]
+    pub inertia_shaping: Option<bool>,
+    /// [`ImpedanceConfig::stiffness_n_per_m`], N/m per axis [x, y, z] of {H}.
+    #[serde(default)]
+    pub stiffness_n_per_m: Option<[f64; 3]>,
+    /// [`ImpedanceConfig::damping_n_s_per_m`], N·s/m per axis.
+    #[serde(default)]
+    pub damping_n_s_per_m: Option<[f64; 3]>,
+}
+
+impl ArmImpedanceOverride {
+    /// `cfg` with every set field replaced (validate the result with
+    /// [`ImpedanceConfig::validate`]).
+    pub fn applied_to(&self, cfg: &ImpedanceConfig) -> ImpedanceConfig {
+        let mut out = *cfg;
+        if let Some(v) = self.inertia_shaping {
+            out.inertia_shaping = v;
+        }
+        if let Some(v) = self.stiffness_n_per_m {
+            out.stiffness_n_per_m = v;
+        }
+        if let Some(v) = self.damping_n_s_per_m {
+            out.damping_n_s_per_m = v;
+        }
+        out
+    }
 }
 
 /// The robot's numbers the controller needs.

@@ -373,6 +373,17 @@ impl Scenario {
                         && duration_s > 0.0
                         && force_w_n.iter().all(|f| f.is_finite() && f.abs() <= 500.0)
                 }
+                Disturbance::HandPush {
+                    side,
+                    start_s,
+                    duration_s,
+                    force_i_n,
+                } => {
+                    side < 2
+                        && start_s >= 0.0
+                        && duration_s > 0.0
+                        && force_i_n.iter().all(|f| f.is_finite() && f.abs() <= 500.0)
+                }
                 Disturbance::LoadChange { at_s, mass } => {
                     at_s >= 0.0
                         && mass.total_mass_kg > 0.0
@@ -429,7 +440,7 @@ impl Scenario {
         };
         let ll_path = root.join(&file.lowlevel);
         let ll_text = read(&ll_path)?;
-        let lowlevel: LowLevelConfig =
+        let mut lowlevel: LowLevelConfig =
             toml::from_str(&ll_text).map_err(|e| ScenarioError::Parse {
                 path: ll_path.clone(),
                 message: e.to_string(),
@@ -462,6 +473,13 @@ impl Scenario {
                 // machine's load (the iteration limit stays)
                 let mut cfg = cfg;
                 cfg.clarabel.time_limit_s = f64::INFINITY;
+                // the arm impedance the formulation is tuned with
+                lowlevel.impedance = cfg.arms.applied_to(&lowlevel.impedance);
+                lowlevel.validate().map_err(|e| ScenarioError::Invalid {
+                    path: pp.clone(),
+                    field: format!("arms ({})", e.field),
+                    reason: e.reason,
+                })?;
                 Some(cfg)
             }
             None => None,

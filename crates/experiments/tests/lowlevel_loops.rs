@@ -82,6 +82,8 @@ fn impedance_step_gives_the_mass_spring_damper_of_eq_3() {
     imp.stiffness_n_per_m = [400.0; 3];
     imp.inertia_kg = [4.0; 3];
     imp.damping_n_s_per_m = [24.0; 3]; // ζ = 24 / (2√(400·4)) = 0.3
+    // Eq. 4 as the paper writes it: the law shapes the hand's inertia to M̄_d
+    imp.inertia_shaping = true;
     let (wn, zeta) = (imp.natural_frequency_rad_s()[0], imp.damping_ratio()[0]);
     assert!((wn - 10.0).abs() < 1e-12 && (zeta - 0.3).abs() < 1e-12);
     for axis in [0usize, 2] {
@@ -250,4 +252,136 @@ fn velocity_profile_is_tracked_and_a_lost_command_stream_stops_smoothly() {
         "the stop is rate-limited"
     );
     assert!(!r.summary().fallen);
+}
+
+/// The left hand's error from its target in {H} (the commanded heading is 0 and the body is
+/// welded upright, so {H} has the axes of {I} and its origin at the ball centre), m.
+fn left_hand_error(r: &mut Runner) -> [f64; 3] {
+    let target = r.setpoint_mut().ee[0].position_h_m;
+    let ix = r.sim().plant().index();
+    let st = *r.sim().state();
+    let p = r.sim().plant().diagnostics().ee_position_i_m[0];
+    let rel = [
+        p.x - st.q[ix.ball_x],
+        p.y - st.q[ix.ball_y],
+        p.z - r.sim().plant().ball_radius_m(),
+    ];
+    [rel[0] - target[0], rel[1] - target[1], rel[2] - target[2]]
+}
+
+/// The left arm's task inertia Λ = (J M⁻¹ Jᵀ)⁻¹ (position rows, body held) at the simulator's
+/// current posture, from the simulator's own model (not the controller's code), kg.
+fn left_task_inertia(r: &Runner) -> nalgebra::Matrix3<f64> {
+    let ix = r.sim().plant().index();
+    let model = r.sim().plant().model();
+    let mut data = model.data();
+    model
+        .forward_kinematics(&mut data, &r.sim().state().q)
+        .expect("q");
+    model.crba(&mut data);
+    let fr = model
+        .frame_index(&attendant_model::robot::Side::Left.ee_frame())
+        .expect("frame");
+    let mut jac = nalgebra::Matrix6xX::zeros(model.nv());
+    model.frame_jacobian(&data, fr, &mut jac);
+    let arm = ix.arm[0];
+    let maa = nalgebra::SMatrix::<f64, 7, 7>::from_fn(|i, j| data.mass_matrix[(arm[i], arm[j])]);
+    let ja = nalgebra::SMatrix::<f64, 3, 7>::from_fn(|i, j| jac[(i, arm[j])]);
+    let minv = maa.try_inverse().expect("M");
+    (ja * minv * ja.transpose()).try_inverse().expect("Λ")
+}
+
+/// The left hand's steady displacement under a constant force `force_n` on it along each axis
+/// of {H} in turn (from 1 s on; body welded to the world, so only the arm answers), measured
+/// from where it stood before the push, and Λ there.
+fn hand_compliance(inertia_shaping: bool, force_n: f64) -> ([[f64; 3]; 3], nalgebra::Matrix3<f64>) {
+    let mut sc = scenario("balance_alone");
+    sc.file.initial.lean_x_deg = 0.0;
+    sc.sim.plant.lock_body = true;
+    sc.lowlevel.impedance.inertia_shaping = inertia_shaping;
+    let mut e = [[0.0; 3]; 3];
+    let mut lambda = nalgebra::Matrix3::zeros();
+    for axis in 0..3 {
+        let mut f = [0.0; 3];
+        f[axis] = force_n;
+        sc.file.disturbances = vec![attendant_sim::Disturbance::HandPush {
+            side: 0,
+            start_s: 1.0,
+            duration_s: 10.0,
+            force_i_n: f,
+        }];
+        let mut r = Runner::new(&sc).expect("runner");
+        while r.sim().state().time_s < 0.99 && r.step() {}
+        let before = left_hand_error(&mut r);
+        lambda = left_task_inertia(&r);
+        while r.sim().state().time_s < 4.0 && r.step() {}
+        let after = left_hand_error(&mut r);
+        for k in 0..3 {
+            e[axis][k] = after[k] - before[k];
+        }
+    }
+    (e, lambda)
+}
+
+#[test]
+fn without_inertia_shaping_a_force_on_the_hand_meets_the_configured_stiffness() {
+    // M̄_d ë + B̄_d ė + K̄_d e = M̄_d Λ⁻¹ F_ext with Eq. 4's inertia shaping, Λ ë + B̄ ė + K̄ e =
+    // F_ext without it (docs/impedance.md "Static stiffness"): the static displacement is
+    // K̄⁻¹ M̄_d Λ⁻¹ F and K̄⁻¹ F. Measured on the multibody simulator with a 5 N hand push.
+    let sc = scenario("balance_alone");
+    let imp = sc.lowlevel.impedance;
+    let k = imp.stiffness_n_per_m;
+    let md = imp.inertia_kg;
+    // small enough for the shaped arm to stay near the posture where Λ is taken
+    let f = 5.0;
+    let (plain, _) = hand_compliance(false, f);
+    let (shaped, lambda) = hand_compliance(true, f);
+    let lambda_inv = lambda.try_inverse().expect("Λ⁻¹");
+    let eig = lambda.symmetric_eigen().eigenvalues;
+    println!("Λ eigenvalues {:.3} {:.3} {:.3} kg", eig[0], eig[1], eig[2]);
+    let mut worst = [0.0f64; 2];
+    for axis in 0..3 {
+        let want = f / k[axis];
+        let pred: Vec<f64> = (0..3)
+            .map(|c| md[c] / k[c] * lambda_inv[(c, axis)] * f)
+            .collect();
+        println!(
+            "push along {axis}: without shaping e {:+.4} {:+.4} {:+.4} m (F/K {want:.4}); with shaping {:+.4} {:+.4} {:+.4} (K⁻¹ M̄ Λ⁻¹ F {:+.4} {:+.4} {:+.4})",
+            plain[axis][0],
+            plain[axis][1],
+            plain[axis][2],
+            shaped[axis][0],
+            shaped[axis][1],
+            shaped[axis][2],
+            pred[0],
+            pred[1],
+            pred[2]
+        );
+        let (mut dev, mut norm) = (0.0f64, 0.0f64);
+        for c in 0..3 {
+            // without shaping: e = F/K along the push, nothing across it
+            let expect = if c == axis { want } else { 0.0 };
+            worst[0] = worst[0].max((plain[axis][c] - expect).abs() / want);
+            // with shaping: e = K⁻¹ M̄_d Λ⁻¹ F (linearized at the posture before the push)
+            dev += (shaped[axis][c] - pred[c]).powi(2);
+            norm += pred[c].powi(2);
+        }
+        worst[1] = worst[1].max((dev / norm).sqrt());
+    }
+    println!(
+        "without shaping: largest deviation from F/K {:.3} of F/K; with shaping: |e − K⁻¹M̄Λ⁻¹F| / |K⁻¹M̄Λ⁻¹F| ≤ {:.3}",
+        worst[0], worst[1]
+    );
+    assert!(worst[0] < 0.05, "without shaping: {}", worst[0]);
+    assert!(worst[1] < 0.15, "with shaping: {}", worst[1]);
+    // with shaping the arm is several times softer than configured across x at this posture
+    for axis in [1, 2] {
+        assert!(
+            shaped[axis][axis] > 3.0 * f / k[axis],
+            "shaped, push {axis}: {}",
+            shaped[axis][axis]
+        );
+    }
+    // the shaped arm is softer than configured along some axis at this posture
+    assert!(eig.min() < md.iter().cloned().fold(f64::INFINITY, f64::min));
 }

@@ -31,13 +31,15 @@ fn lean_response_fit() {
     let mut fit_on = scenario("push_step_occupied");
     // the lean response depends on how the arms couple the body to the chair: fit it with the
     // MPC's own hand-target setting
-    let mpc_targets = {
+    // and its own arm impedance (its `[arms]`)
+    let (mpc_targets, mpc_arms) = {
         let text = std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml"))
             .expect("read");
         let cfg: attendant_control::pushing::PushingControllerConfig =
             toml::from_str(&text).expect("parse");
-        cfg.targets_lean_with_body
+        (cfg.targets_lean_with_body, cfg.arms)
     };
+    fit_on.lowlevel.impedance = mpc_arms.applied_to(&fit_on.lowlevel.impedance);
     // the fit's excitation is the constrained formulation's closed loop with the velocity gains
     // the config was fitted with (feedback 1.0 /s, forward integral 0.5 /s²): the outer loop
     // shapes the lean command's spectrum and a second-order lag does not explain the chair's

@@ -294,3 +294,66 @@ fn regression_the_robot_started_at_the_simulators_standoff_not_its_controllers()
         eprintln!("standoff {standoff}: worst hand error at rest {worst:.4} m");
     }
 }
+
+fn occupied_step_with(pushing: &str) -> Result<Scenario, attendant_experiments::ScenarioError> {
+    let text = std::fs::read_to_string(root().join("config/scenarios/push_step_occupied.toml"))
+        .expect("scenario");
+    let mut file: ScenarioFile = toml::from_str(&text).expect("parses");
+    file.pushing = Some(pushing.to_string());
+    Scenario::from_file(file, &root().join("config/scenarios/x.toml"), &root())
+}
+
+#[test]
+fn a_formulation_runs_the_arm_impedance_its_config_names() {
+    let ll = occupied_step_with("config/controller/pushing_baseline.toml").expect("baseline");
+    let file: attendant_control::lowlevel::LowLevelConfig = toml::from_str(
+        &std::fs::read_to_string(root().join("config/controller/lowlevel.toml")).expect("ll"),
+    )
+    .expect("parses");
+    // the quasi-static formulations name no [arms]: the low-level configuration as it is
+    assert_eq!(ll.lowlevel.impedance, file.impedance);
+    let mpc = occupied_step_with("config/controller/pushing_mpc.toml").expect("mpc");
+    let arms = mpc.pushing.as_ref().expect("pushing").arms;
+    let imp = mpc.lowlevel.impedance;
+    assert_eq!(Some(imp.inertia_shaping), arms.inertia_shaping);
+    assert_eq!(Some(imp.stiffness_n_per_m), arms.stiffness_n_per_m);
+    assert_eq!(Some(imp.damping_n_s_per_m), arms.damping_n_s_per_m);
+    assert!(!imp.inertia_shaping);
+    // what it does not name stays the low-level configuration's
+    assert_eq!(imp.inertia_kg, file.impedance.inertia_kg);
+    assert_eq!(
+        imp.horizontal_force_limit_n,
+        file.impedance.horizontal_force_limit_n
+    );
+}
+
+#[test]
+fn an_impossible_arm_impedance_in_a_pushing_config_is_named() {
+    let text = std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml"))
+        .expect("mpc config");
+    let dir = std::env::temp_dir().join(format!("attendant_arms_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    for (from, to, needle) in [
+        (
+            "stiffness_n_per_m = [600.0, 150.0, 150.0]",
+            "stiffness_n_per_m = [600.0, -150.0, 150.0]",
+            "stiffness_n_per_m[1]",
+        ),
+        (
+            "inertia_shaping = false",
+            "inertia_shaping = false\nstiffnes = 3",
+            "stiffnes",
+        ),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let p = dir.join("pushing.toml");
+        std::fs::write(&p, text.replace(from, to)).expect("write");
+        let msg = occupied_step_with(p.to_str().expect("utf-8"))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(msg.contains(needle), "`{needle}` not in: {msg}");
+        assert!(msg.contains("pushing.toml"), "no path in: {msg}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

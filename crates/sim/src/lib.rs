@@ -58,6 +58,18 @@ pub enum Disturbance {
         /// Force in {W}, N.
         force_w_n: [f64; 2],
     },
+    /// A force on one hand (end effector), e.g. someone pulling an arm, or a test of the arm's
+    /// stiffness.
+    HandPush {
+        /// Which hand: 0 left, 1 right.
+        side: usize,
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Force in {I}, N.
+        force_i_n: [f64; 3],
+    },
     /// The wheelchair's mass properties change (a person sits down or stands up).
     LoadChange {
         /// When, s.
@@ -322,6 +334,16 @@ impl Simulator {
                 } => {
                     if active(t, start_s, duration_s) {
                         loads.chair_force_w_n += Vector2::from(force_w_n);
+                    }
+                }
+                Disturbance::HandPush {
+                    side,
+                    start_s,
+                    duration_s,
+                    force_i_n,
+                } => {
+                    if side < 2 && active(t, start_s, duration_s) {
+                        loads.hand_force_i_n[side] += Vector3::from(force_i_n);
                     }
                 }
                 Disturbance::LoadChange { at_s, mass } => {

@@ -112,6 +112,8 @@ pub struct PlantLoads {
     pub body_force_height_m: f64,
     /// Force on the wheelchair at its CoM, frame {W}, N.
     pub chair_force_w_n: Vector2<f64>,
+    /// Force on each end effector [left, right], {I}, N.
+    pub hand_force_i_n: [Vector3<f64>; 2],
 }
 
 /// Quantities of the last evaluation, for sensors and logs.
@@ -557,6 +559,18 @@ impl Plant {
                 + Vector3::new(0.0, 0.0, r);
         }
         diag.ee_position_i_m = ee_i;
+        // external forces on the hands (disturbances), through each end effector's Jacobian
+        for side in 0..2 {
+            let f = loads.hand_force_i_n[side];
+            if f == Vector3::zeros() {
+                continue;
+            }
+            self.model
+                .frame_jacobian(&self.data, self.ee_frame[side], &mut self.jac);
+            for c in 0..NV {
+                qf[c] += self.jac[(0, c)] * f.x + self.jac[(1, c)] * f.y + self.jac[(2, c)] * f.z;
+            }
+        }
         let mut handle_wrench = HandleWrench::default();
         let mut chair_d = WheelchairDerivative::default();
         if let Some(chair) = self.chair.as_ref() {

@@ -1321,7 +1321,13 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
         let [b0, b1] = cfg.veer_slowdown_rad;
         assert_eq!([b0, b1], [0.15, 0.3], "{f:?}: shipped band");
         let rate = cfg.veer_slowdown_rate_per_s;
-        assert_eq!(rate, 1.0, "{f:?}");
+        // the baseline stops twice as fast (docs/pushing.md, seventeenth session)
+        let shipped = if f == FormulationKind::Baseline {
+            2.0
+        } else {
+            1.0
+        };
+        assert_eq!(rate, shipped, "{f:?}");
         for bad in [[0.3, 0.15], [-0.1, 0.2]] {
             let mut b = cfg;
             b.veer_slowdown_rad = bad;
@@ -1334,6 +1340,12 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
         }
         let mut c =
             PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        // the same first tick without the governor: the chair at the command's speed, no brake
+        let mut off = cfg;
+        off.veer_slowdown_rad = [0.0, 0.0];
+        let mut ungoverned =
+            PushingController::new(off, robot(), chair.config().geometry, chair.parameters())
                 .expect("controller");
         let (mut s, mut beta, dt) = (1.0_f64, 0.0_f64, 0.01);
         let mut first_demand = None;
@@ -1358,7 +1370,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
             );
             beta = o.steering.beta_rad;
             if k == 1 {
-                first_demand = Some(o.demand[0]);
+                first_demand = Some(ungoverned.step(&i, dt).demand[0]);
             }
             if k == 150 {
                 assert!(s < 1e-12, "{f:?}: 1.5 s beyond b₁ stops the command: {s}");
@@ -1366,7 +1378,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
                 let d0 = first_demand.expect("first");
                 assert!(
                     o.demand[0] < 0.0 && d0 >= 0.0,
-                    "{f:?}: forward demand {} (first tick {d0})",
+                    "{f:?}: forward demand {} (first tick without the governor {d0})",
                     o.demand[0]
                 );
             }

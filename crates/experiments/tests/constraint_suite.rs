@@ -357,6 +357,39 @@ fn regression_the_mpc_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
 
 /// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
 /// while any breaks an achieved limit.
+/// What broke (seventeenth session, traced): with Eq. 4's inertia shaping the hands' static
+/// stiffness is `Λ M̄⁻¹ K̄` — ≈ 120–250 N/m across the push at the grasp posture for the
+/// configured 600 (docs/impedance.md "Static stiffness") — and heavy, draggy chairs swung or
+/// were shoved 0.15–0.18 m from the MPC's hands while the task force was 10–80 N (unperturbed
+/// 494: 146 kg, rolling resistance ×2.5, the chair at 0.08–0.16 m/s under a 0.45 m/s command,
+/// the robot 9 cm closer than its standoff and the chair 0.23–0.29 rad across the hands; 568;
+/// perturbed 167, 328, 505, 600, 928: within a second of a 60–100 N push on the body or the
+/// chair), or held β past 35° + 5° (526; perturbed 788, 902).
+/// The MPC's force and workspace rows plan with K̄; it now runs the unshaped law with its own
+/// stiffness and damping (`[arms]` in config/controller/pushing_mpc.toml).
+#[test]
+fn regression_the_mpcs_soft_grip_let_heavy_chairs_pull_the_hands_off_their_targets() {
+    check_achieved(&[(Variant::ALL[2], &[494_u64, 526, 568][..])]);
+    check_achieved_perturbed(
+        &[(
+            Variant::ALL[2],
+            &[167_u64, 328, 505, 600, 788, 902, 928][..],
+        )],
+        true,
+    );
+}
+
+/// What broke (seventeenth session): heavy chairs with their load 0.12–0.15 m off-centre
+/// veering against the command (unperturbed 464, 795, 809, 971: 106–147 kg, rolling resistance
+/// ×1.9–2.8) went on swinging across the baseline's hands — seed 464, traced: 0.43–0.63 rad in
+/// {T} with β ≈ 0, the chair yawing at +0.67 rad/s against a −0.06 rad/s command, a hand 0.150 m
+/// from its target — while its veer governor took the forward command down at 1 /s; at 2 /s
+/// every achieved limit holds.
+#[test]
+fn regression_the_baseline_slowed_too_late_for_a_veering_chair() {
+    check_achieved(&[(Variant::ALL[0], &[464_u64, 795, 809, 971][..])]);
+}
+
 fn check_achieved(cases: &[(Variant, &[u64])]) {
     check_achieved_perturbed(cases, false)
 }

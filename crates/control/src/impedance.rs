@@ -85,8 +85,8 @@ pub struct ImpedanceConfig {
     /// Whether the law shapes the hand's apparent inertia to M̄_d (Eq. 4 as the paper writes
     /// it, `F* = Λ(ẍ_d − M̄_d⁻¹(B̄_d ė + K̄_d e) − …)`). Without force feedback that also scales
     /// the static stiffness against an external force to `Λ M̄_d⁻¹ K̄_d`
-    /// (`M̄_d ë + B̄_d ė + K̄_d e = M̄_d Λ⁻¹ F_ext`): with Λ's eigenvalues 7.5, 0.93 and 0.62 kg at
-    /// the grasp posture and M̄_d = 4 kg, 1125, 140 and 93 N/m instead of 600. `false`: no
+    /// (`M̄_d ë + B̄_d ė + K̄_d e = M̄_d Λ⁻¹ F_ext`): with Λ's eigenvalues 7.66, 0.94 and 0.62 kg
+    /// at the grasp posture and M̄_d = 4 kg, ≈ 1150, 140 and 93 N/m instead of 600. `false`: no
     /// inertia shaping, `F* = Λ(ẍ_d − J̇q̇ − J_b q̈_b) − (B̄_d ė + K̄_d e)`, so the hand holds
     /// `Λ ë + B̄_d ė + K̄_d e = F_ext` — the configured stiffness and damping whatever the
     /// posture, the arm's own inertia Λ (M̄_d is then unused). See `docs/impedance.md`.

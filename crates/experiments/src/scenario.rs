@@ -351,6 +351,12 @@ impl Scenario {
                 format!("must be in (0, 1000] Hz, got {}", file.log.state_rate_hz),
             ));
         }
+        // a push: a window that starts at or after 0 and lasts, forces finite and ≤ 500 N
+        let push_ok = |start_s: f64, duration_s: f64, force_n: &[f64]| {
+            start_s >= 0.0
+                && duration_s > 0.0
+                && force_n.iter().all(|f| f.is_finite() && f.abs() <= 500.0)
+        };
         for (k, d) in file.disturbances.iter().enumerate() {
             let ok = match *d {
                 Disturbance::BodyPush {
@@ -358,32 +364,18 @@ impl Scenario {
                     duration_s,
                     force_i_n,
                     height_m,
-                } => {
-                    start_s >= 0.0
-                        && duration_s > 0.0
-                        && force_i_n.iter().all(|f| f.is_finite() && f.abs() <= 500.0)
-                        && (0.0..=2.0).contains(&height_m)
-                }
+                } => push_ok(start_s, duration_s, &force_i_n) && (0.0..=2.0).contains(&height_m),
                 Disturbance::ChairPush {
                     start_s,
                     duration_s,
                     force_w_n,
-                } => {
-                    start_s >= 0.0
-                        && duration_s > 0.0
-                        && force_w_n.iter().all(|f| f.is_finite() && f.abs() <= 500.0)
-                }
+                } => push_ok(start_s, duration_s, &force_w_n),
                 Disturbance::HandPush {
                     side,
                     start_s,
                     duration_s,
                     force_i_n,
-                } => {
-                    side < 2
-                        && start_s >= 0.0
-                        && duration_s > 0.0
-                        && force_i_n.iter().all(|f| f.is_finite() && f.abs() <= 500.0)
-                }
+                } => side < 2 && push_ok(start_s, duration_s, &force_i_n),
                 Disturbance::LoadChange { at_s, mass } => {
                     at_s >= 0.0
                         && mass.total_mass_kg > 0.0

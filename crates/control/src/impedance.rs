@@ -182,6 +182,13 @@ pub struct EeTarget {
     pub velocity_h_m_s: [f64; 3],
     /// Acceleration ẍ_d, m/s².
     pub acceleration_h_m_s2: [f64; 3],
+    /// Feed-forward force the hand applies to what it holds, axes of {T}, N (typically
+    /// 0–80 N horizontally; zero: none). Added to the impedance law's task force, so that the
+    /// hand stands at its target when the held object answers with exactly this force instead of
+    /// being displaced by `force / stiffness` (docs/impedance.md "Force feed-forward"). A
+    /// non-finite entry counts as zero.
+    #[serde(default)]
+    pub force_h_n: [f64; 3],
 }
 
 /// One tick's input.
@@ -570,8 +577,15 @@ impl ImpedanceController {
         if !f_raw.iter().all(|v| v.is_finite()) {
             return singular();
         }
-        // the grasp force limit, per horizontal axis of {T}
+        // the grasp force limit, per horizontal axis of {T}, on the feed-forward force and the
+        // impedance terms together
         let mut fh = rz.transpose() * f_raw;
+        for k in 0..3 {
+            let f = inp.target.force_h_n[k];
+            if f.is_finite() {
+                fh[k] += f;
+            }
+        }
         let lim = self.cfg.horizontal_force_limit_n;
         let force_limited = fh.x.abs() > lim || fh.y.abs() > lim;
         if force_limited {

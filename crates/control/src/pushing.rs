@@ -121,6 +121,14 @@ pub struct PushingControllerConfig {
     /// stretch the arms (which pulled an arm onto its shoulder stop and its force onto the
     /// handle) and leaning in to push does not fold them. docs/pushing.md.
     pub targets_lean_with_body: bool,
+    /// Share (0 … 1) of the force the plan expects each hand to deliver that is given to it as
+    /// a feed-forward ([`EeTarget::force_h_n`]): `s k φc` per arm in {T} (Eq. 15, k =
+    /// `force_per_lean_n_per_rad`, φc the commanded CoM lean). With 1 a hand carrying the
+    /// planned force stays at its target instead of `F / K` from it, so the arm's posture does
+    /// not stretch toward its shoulder stop when the robot pulls or brakes a heavy chair. 0 (the
+    /// default): the paper's impedance (Eq. 3–4) alone. docs/pushing.md "Force feed-forward".
+    #[serde(default)]
+    pub hand_force_feedforward: f64,
     /// Below this commanded forward speed v_b the balancer's ball-velocity reference gains the
     /// lateral velocity of the robot's orbit about the rear-axle midpoint,
     /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`), m/s; 0 = off. ω is the chair's measured
@@ -311,6 +319,13 @@ impl PushingControllerConfig {
         non_negative("relative_heading_band_rad", self.relative_heading_band_rad)?;
         non_negative("guard_bearing_limit_rad", self.guard_bearing_limit_rad)?;
         non_negative("heading_lead_limit_rad", self.heading_lead_limit_rad)?;
+        let ff = self.hand_force_feedforward;
+        if !(0.0..=1.0).contains(&ff) {
+            return Err(FieldError::new(
+                "hand_force_feedforward",
+                format!("is a share of the planned force, 0 … 1, got {ff}"),
+            ));
+        }
         let [b0, b1] = self.veer_slowdown_rad;
         non_negative("veer_slowdown_rad[0]", b0)?;
         if b1 != 0.0 || b0 != 0.0 {
@@ -1094,6 +1109,10 @@ impl PushingController {
             if self.cfg.targets_lean_with_body {
                 ee[s].position_h_m[0] += z * self.lean_rad[0].sin();
                 ee[s].position_h_m[1] += z * self.lean_rad[1].sin();
+            }
+            if self.cfg.hand_force_feedforward > 0.0 {
+                let k = self.cfg.hand_force_feedforward * self.problem.force_per_lean_n_per_rad();
+                ee[s].force_h_n = [k * self.lean_rad[0], k * self.lean_rad[1], 0.0];
             }
         }
         self.out = PushingControllerOutput {

@@ -827,6 +827,52 @@ fn the_hand_targets_move_with_the_commanded_lean() {
     }
 }
 
+#[test]
+fn the_hands_carry_the_planned_force_as_a_feed_forward() {
+    // Eq. 15 per arm: F = k φc, k = m g l / (2 z) with z the handle height above the ball
+    // centre, along the lean in {T}; nothing when the flag is off, and the lean itself unchanged
+    let chair_cfg =
+        WheelchairConfig::load(&root().join("config/wheelchair/occupied.toml")).expect("chair");
+    let r = robot();
+    let z = chair_cfg.geometry.handle_height_m - r.ball_radius_m;
+    let k = r.mass_kg * r.gravity_m_s2 * r.com_distance_m / (2.0 * z);
+    for f in FormulationKind::ALL {
+        let (c, chair) = controller(f, SolverKind::Clarabel);
+        let mut on = *c.config();
+        on.hand_force_feedforward = 1.0;
+        let mut off = on;
+        off.hand_force_feedforward = 0.0;
+        let mut a = PushingController::new(on, r, chair.config().geometry, chair.parameters())
+            .expect("controller");
+        let mut b = PushingController::new(off, r, chair.config().geometry, chair.parameters())
+            .expect("controller");
+        let mut pushed = 0.0f64;
+        for t in 0..30 {
+            let i = input(0.01 * (t + 1) as f64, 0.1, &chair);
+            let (oa, ob) = (a.step(&i, 0.01), b.step(&i, 0.01));
+            let lean = oa.balance.com_lean_rad;
+            assert_eq!(
+                ob.balance.com_lean_rad, lean,
+                "{f:?}: the lean must not change"
+            );
+            for s in 0..2 {
+                assert_eq!(oa.ee[s].position_h_m, ob.ee[s].position_h_m);
+                assert_eq!(ob.ee[s].force_h_n, [0.0; 3], "{f:?}: off carries no force");
+                let want = [k * lean[0], k * lean[1], 0.0];
+                for axis in 0..3 {
+                    assert!(
+                        (oa.ee[s].force_h_n[axis] - want[axis]).abs() < 1e-9,
+                        "{f:?} tick {t} arm {s} axis {axis}: {:?} vs {want:?}",
+                        oa.ee[s].force_h_n
+                    );
+                }
+                pushed = pushed.max(oa.ee[s].force_h_n[0]);
+            }
+        }
+        assert!(pushed > 1.0, "{f:?}: the fixture never pushed ({pushed} N)");
+    }
+}
+
 /// Regression: at a standstill with the command at rest, the velocity integral's residue over
 /// f_v ≈ 0 asked the steering law for ±90°, and β wound toward its 35° clamp, twisting the
 /// stopped chair through the hands. Now β is held at rest (and below `hold_below_m_s`).

@@ -385,6 +385,7 @@ impl Runner {
                 self.setpoint.balance = out.balance;
                 for s in 0..2 {
                     self.setpoint.ee[s].position_h_m = out.ee[s].position_h_m;
+                    self.setpoint.ee[s].force_h_n = out.ee[s].force_h_n;
                 }
                 self.pushing_out = out;
             } else {

@@ -385,3 +385,80 @@ fn without_inertia_shaping_a_force_on_the_hand_meets_the_configured_stiffness() 
     // the shaped arm is softer than configured along some axis at this posture
     assert!(eig.min() < md.iter().cloned().fold(f64::INFINITY, f64::min));
 }
+
+/// The left hand's steady displacement (from where it stood before) when from 1 s on its target
+/// carries the feed-forward force `ff_n` and a push `push_n` acts on the hand (body welded).
+fn hand_displacement_with_feedforward(
+    inertia_shaping: bool,
+    ff_n: [f64; 3],
+    push_n: [f64; 3],
+) -> [f64; 3] {
+    let mut sc = scenario("balance_alone");
+    sc.file.initial.lean_x_deg = 0.0;
+    sc.sim.plant.lock_body = true;
+    sc.lowlevel.impedance.inertia_shaping = inertia_shaping;
+    sc.file.disturbances = vec![attendant_sim::Disturbance::HandPush {
+        side: 0,
+        start_s: 1.0,
+        duration_s: 10.0,
+        force_i_n: push_n,
+    }];
+    let mut r = Runner::new(&sc).expect("runner");
+    while r.sim().state().time_s < 0.99 && r.step() {}
+    let before = left_hand_error(&mut r);
+    r.setpoint_mut().ee[0].force_h_n = ff_n;
+    while r.sim().state().time_s < 4.0 && r.step() {}
+    let after = left_hand_error(&mut r);
+    std::array::from_fn(|k| after[k] - before[k])
+}
+
+#[test]
+fn a_feed_forward_force_met_by_the_held_object_leaves_the_hand_at_its_target() {
+    // the hand pushes with F (EeTarget::force_h_n) against a handle answering with −F: the
+    // impedance terms carry nothing and the hand stays where it was. The same force with nothing
+    // to push against moves the hand along F: by F/K̄ without inertia shaping; with it by the
+    // shaped law's posture-dependent compliance (docs/impedance.md "Force feed-forward")
+    let k = scenario("balance_alone")
+        .lowlevel
+        .impedance
+        .stiffness_n_per_m;
+    let norm = |e: [f64; 3]| e.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let f = 20.0;
+    for shaping in [true, false] {
+        for axis in [0, 1] {
+            let along = |n: f64| {
+                let mut v = [0.0; 3];
+                v[axis] = n;
+                v
+            };
+            let met = hand_displacement_with_feedforward(shaping, along(f), along(-f));
+            let free = hand_displacement_with_feedforward(shaping, along(f), [0.0; 3]);
+            println!(
+                "shaping {shaping}, axis {axis}: {f} N met by −{f} N {:+.5} {:+.5} {:+.5} m; alone {:+.4} {:+.4} {:+.4} m (F/K̄ {:.4})",
+                met[0],
+                met[1],
+                met[2],
+                free[0],
+                free[1],
+                free[2],
+                f / k[axis]
+            );
+            assert!(free[axis] > 0.01, "shaping {shaping} axis {axis}: {free:?}");
+            if !shaping {
+                for c in 0..3 {
+                    let want = if c == axis { f / k[axis] } else { 0.0 };
+                    assert!(
+                        (free[c] - want).abs() < 0.05 * f / k[axis],
+                        "axis {axis}: {free:?}, F/K̄ {}",
+                        f / k[axis]
+                    );
+                }
+            }
+            // met: at most 2 % of the displacement the force alone causes
+            assert!(
+                norm(met) < 0.02 * norm(free),
+                "shaping {shaping} axis {axis}: {met:?} against {free:?}"
+            );
+        }
+    }
+}

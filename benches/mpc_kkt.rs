@@ -135,9 +135,9 @@ fn factor(d: &QpData) -> QDLDLFactorisation<f64> {
     QDLDLFactorisation::new(&k, Some(opts)).expect("factorization")
 }
 
-/// Iterations and time of one Clarabel solve at the MPC's shipped settings (1e-6, no
-/// refinement), after one solve to warm the caches.
-fn clarabel_solve(d: &QpData) -> (u32, f64) {
+/// Clarabel at the MPC's shipped settings (1e-6, no refinement) on each QP, solved in turn
+/// (alternating, so that both see the same machine): iterations and the median solve time, µs.
+fn clarabel_solves(qps: &[&QpData], reps: usize) -> Vec<(u32, f64)> {
     use clarabel::solver::{
         DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
         ZeroConeT,
@@ -151,36 +151,47 @@ fn clarabel_solve(d: &QpData) -> (u32, f64) {
             m.nzval.clone(),
         )
     };
-    let cones: Vec<SupportedConeT<f64>> = d
-        .cones
+    let mut solvers: Vec<DefaultSolver<f64>> = qps
         .iter()
-        .map(|c| match *c {
-            ConeBlock::Zero(k) => ZeroConeT(k),
-            ConeBlock::NonNeg(k) => NonnegativeConeT(k),
+        .map(|d| {
+            let cones: Vec<SupportedConeT<f64>> = d
+                .cones
+                .iter()
+                .map(|c| match *c {
+                    ConeBlock::Zero(k) => ZeroConeT(k),
+                    ConeBlock::NonNeg(k) => NonnegativeConeT(k),
+                })
+                .collect();
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .presolve_enable(false)
+                .input_sparse_dropzeros(false)
+                .tol_feas(1e-6)
+                .tol_gap_abs(1e-6)
+                .tol_gap_rel(1e-6)
+                .iterative_refinement_enable(false)
+                .build()
+                .expect("settings");
+            DefaultSolver::new(&csc(&d.p), &d.q, &csc(&d.a), &d.b, &cones, settings)
+                .expect("solver")
         })
         .collect();
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .input_sparse_dropzeros(false)
-        .tol_feas(1e-6)
-        .tol_gap_abs(1e-6)
-        .tol_gap_rel(1e-6)
-        .iterative_refinement_enable(false)
-        .build()
-        .expect("settings");
-    let mut s =
-        DefaultSolver::new(&csc(&d.p), &d.q, &csc(&d.a), &d.b, &cones, settings).expect("solver");
-    s.solve();
-    let reps = 50;
-    let t0 = std::time::Instant::now();
+    let mut times = vec![Vec::with_capacity(reps); qps.len()];
     for _ in 0..reps {
-        s.solve();
+        for (s, t) in solvers.iter_mut().zip(&mut times) {
+            let t0 = std::time::Instant::now();
+            s.solve();
+            t.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
     }
-    (
-        s.solution.iterations,
-        t0.elapsed().as_secs_f64() * 1e6 / reps as f64,
-    )
+    solvers
+        .iter()
+        .zip(&mut times)
+        .map(|(s, t)| {
+            t.sort_by(f64::total_cmp);
+            (s.solution.iterations, t[t.len() / 2])
+        })
+        .collect()
 }
 
 fn mpc_kkt(c: &mut Criterion) {
@@ -210,17 +221,19 @@ fn mpc_kkt(c: &mut Criterion) {
             }),
         ),
     ];
+    let with_rows: Vec<&QpData> = [&variants[0].1, &variants[2].1].into();
+    let solves = clarabel_solves(&with_rows, 300);
+    for (k, (it, us)) in [0, 2].iter().zip(&solves) {
+        println!(
+            "{}: Clarabel {it} iterations, median {us:.0} µs per solve (300 solves, alternating)",
+            variants[*k].0
+        );
+    }
     let mut group = c.benchmark_group("mpc_kkt_refactor");
     for (name, d) in &variants {
         let mut f = factor(d);
-        let clarabel = if d.cones.len() == 2 && d.m() > eq {
-            let (it, us) = clarabel_solve(d);
-            format!("; Clarabel {it} iterations, {us:.0} µs per solve")
-        } else {
-            String::new()
-        };
         println!(
-            "{name}: {} variables, {} rows, KKT {} (nnz {}), nnz(L) {}{clarabel}",
+            "{name}: {} variables, {} rows, KKT {} (nnz {}), nnz(L) {}",
             d.n(),
             d.m(),
             d.n() + d.m(),

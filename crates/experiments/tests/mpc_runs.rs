@@ -159,3 +159,50 @@ fn mpc_tracks_the_occupied_step_without_overshoot() {
     assert!(peak[0] <= tuning.lean_limit_rad + 1e-9);
     assert!(peak[1] <= tuning.lateral_lean_limit_rad + 1e-9);
 }
+
+/// What broke (eighteenth session, `compare --quick`): the MPC turning the occupied chair in
+/// place from rest (config/scenarios/push_turn_in_place, a 0.3 rad/s step) never came within
+/// 90 % of the command in the 8 s window, and held 0.268 rad/s in the 34.6 kg run — its lateral
+/// lean at the 0.006 rad bound the whole turn. With the orbit feed-forward the quasi-static
+/// formulations run (`orbit_feedforward_below_m_s = 0.1`: the ball orbits the rear axle at the
+/// chair's measured yaw rate, capped at the command) it turns the chair (docs/mpc.md). Measured
+/// here, the true chair yaw rate: without the orbit no t90 and 0.257 rad/s held over 6–9 s; with
+/// it t90 2.11 s, overshoot 4.1 %, 0.311 rad/s.
+#[test]
+fn the_mpc_turns_the_occupied_chair_in_place_from_rest() {
+    let path = root().join("config/scenarios/push_turn_in_place.toml");
+    let text = std::fs::read_to_string(&path).expect("scenario");
+    let mut file: attendant_experiments::scenario::ScenarioFile =
+        toml::from_str(&text).expect("parses");
+    file.pushing = Some("config/controller/pushing_mpc.toml".to_string());
+    let sc = Scenario::from_file(file, &path, &root()).expect("scenario loads");
+    let mut r = attendant_experiments::Runner::new(&sc).expect("runner");
+    let (mut yaw, mut failures, mut next) = (Vec::new(), 0, 0.0);
+    while r.step() {
+        let t = r.sim().state().time_s;
+        if t + 1e-9 >= next {
+            next += 0.01;
+            if !r.pushing_output().solve_status.usable() {
+                failures += 1;
+            }
+            yaw.push((t, r.sim().state().chair.speed.yaw_rate_rad_s));
+        }
+    }
+    let turn: Vec<_> = yaw.iter().copied().filter(|(t, _)| *t < 9.0).collect();
+    let m = attendant_experiments::paper::step_metrics(&turn, 1.0, 0.0, 0.3);
+    let held: Vec<f64> = turn
+        .iter()
+        .filter(|(t, _)| *t >= 6.0)
+        .map(|(_, w)| *w)
+        .collect();
+    let mean = held.iter().sum::<f64>() / held.len() as f64;
+    println!(
+        "MPC turning in place: yaw t90 {:?} s, overshoot {:.1} %, mean 6–9 s {mean:.3} rad/s; {failures} failed solves",
+        m.t90_s, m.overshoot_pct
+    );
+    assert!(!r.summary().fallen);
+    assert_eq!(failures, 0);
+    assert!(m.t90_s.is_some_and(|t| t <= 3.0), "{m:?}");
+    assert!(m.overshoot_pct < 10.0, "{m:?}");
+    assert!((mean - 0.3).abs() < 0.015, "held {mean} rad/s");
+}

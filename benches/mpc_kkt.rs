@@ -16,6 +16,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 use attendant_control::pushing::{FormulationKind, SolverKind};
+use attendant_control::solver::{ClarabelConfig, ClarabelQp, QpSolver};
 use attendant_experiments::Scenario;
 use attendant_experiments::compare;
 use attendant_problems::QpData;
@@ -135,61 +136,38 @@ fn factor(d: &QpData) -> QDLDLFactorisation<f64> {
     QDLDLFactorisation::new(&k, Some(opts)).expect("factorization")
 }
 
-/// Clarabel at the MPC's shipped settings (1e-6, no refinement) on each QP, solved in turn
-/// (alternating, so that both see the same machine): iterations and the median solve time, µs.
+/// Clarabel at the MPC's shipped settings (1e-6, no refinement; `ClarabelQp`, set up once) on each
+/// QP, solved in turn (alternating, so that both see the same machine): iterations and the median
+/// solve time, µs.
 fn clarabel_solves(qps: &[&QpData], reps: usize) -> Vec<(u32, f64)> {
-    use clarabel::solver::{
-        DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SupportedConeT,
-        ZeroConeT,
+    let cfg = ClarabelConfig {
+        tolerance: 1e-6,
+        iterative_refinement: false,
+        ..ClarabelConfig::default()
     };
-    let csc = |m: &attendant_problems::CscMatrix| {
-        clarabel::algebra::CscMatrix::new(
-            m.nrows,
-            m.ncols,
-            m.colptr.clone(),
-            m.rowval.clone(),
-            m.nzval.clone(),
-        )
-    };
-    let mut solvers: Vec<DefaultSolver<f64>> = qps
+    let mut solvers: Vec<ClarabelQp> = qps
         .iter()
-        .map(|d| {
-            let cones: Vec<SupportedConeT<f64>> = d
-                .cones
-                .iter()
-                .map(|c| match *c {
-                    ConeBlock::Zero(k) => ZeroConeT(k),
-                    ConeBlock::NonNeg(k) => NonnegativeConeT(k),
-                })
-                .collect();
-            let settings = DefaultSettingsBuilder::default()
-                .verbose(false)
-                .presolve_enable(false)
-                .input_sparse_dropzeros(false)
-                .tol_feas(1e-6)
-                .tol_gap_abs(1e-6)
-                .tol_gap_rel(1e-6)
-                .iterative_refinement_enable(false)
-                .build()
-                .expect("settings");
-            DefaultSolver::new(&csc(&d.p), &d.q, &csc(&d.a), &d.b, &cones, settings)
-                .expect("solver")
-        })
+        .map(|_| ClarabelQp::new(cfg).expect("settings"))
         .collect();
+    let mut iterations = vec![0; qps.len()];
     let mut times = vec![Vec::with_capacity(reps); qps.len()];
-    for _ in 0..reps {
-        for (s, t) in solvers.iter_mut().zip(&mut times) {
+    for rep in 0..=reps {
+        for (k, s) in solvers.iter_mut().enumerate() {
             let t0 = std::time::Instant::now();
-            s.solve();
-            t.push(t0.elapsed().as_secs_f64() * 1e6);
+            let r = s.solve(qps[k]);
+            // the first solve sets the solver up: not timed
+            if rep > 0 {
+                times[k].push(t0.elapsed().as_secs_f64() * 1e6);
+            }
+            iterations[k] = r.iterations;
         }
     }
-    solvers
-        .iter()
-        .zip(&mut times)
-        .map(|(s, t)| {
+    times
+        .iter_mut()
+        .zip(iterations)
+        .map(|(t, it)| {
             t.sort_by(f64::total_cmp);
-            (s.solution.iterations, t[t.len() / 2])
+            (it, t[t.len() / 2])
         })
         .collect()
 }

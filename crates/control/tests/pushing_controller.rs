@@ -378,15 +378,13 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
 /// `orbit_feedforward_below_m_s` the balancer's ball-velocity reference carries that lateral
 /// velocity at low forward speed (faded out by it), for every formulation. With a zero lateral
 /// reference the balancer's velocity term leans against the orbit (turning in place 0.22–0.24 of
-/// 0.3 rad/s, 34.6 kg; 0.28–0.30 with the term) — shipped off for its yaw overshoot.
+/// 0.3 rad/s, 34.6 kg; 0.28–0.30 with the term) — shipped on for every formulation (for the MPC
+/// since the eighteenth session: docs/mpc.md).
 #[test]
 fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
     for f in FormulationKind::ALL {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        // shipped on for the quasi-static formulations, off for the MPC (docs/pushing.md);
-        // switched on here for all three
-        let shipped = if f == FormulationKind::Mpc { 0.0 } else { 0.1 };
-        assert_eq!(c.config().orbit_feedforward_below_m_s, shipped, "{f:?}");
+        assert_eq!(c.config().orbit_feedforward_below_m_s, 0.1, "{f:?}");
         let mut cfg = *c.config();
         cfg.orbit_feedforward_below_m_s = 0.1;
         let mut c =

@@ -1104,16 +1104,15 @@ impl PushingController {
         );
         let mut ee = [EeTarget::default(); 2];
         let z = g.handle_height_m - self.robot.ball_radius_m;
+        // the share of each arm's planned force (Eq. 15) the hands carry as a feed-forward
+        let k = self.cfg.hand_force_feedforward * self.problem.force_per_lean_n_per_rad();
         for s in 0..2 {
             ee[s].position_h_m = targets[s];
             if self.cfg.targets_lean_with_body {
                 ee[s].position_h_m[0] += z * self.lean_rad[0].sin();
                 ee[s].position_h_m[1] += z * self.lean_rad[1].sin();
             }
-            if self.cfg.hand_force_feedforward > 0.0 {
-                let k = self.cfg.hand_force_feedforward * self.problem.force_per_lean_n_per_rad();
-                ee[s].force_h_n = [k * self.lean_rad[0], k * self.lean_rad[1], 0.0];
-            }
+            ee[s].force_h_n = [k * self.lean_rad[0], k * self.lean_rad[1], 0.0];
         }
         self.out = PushingControllerOutput {
             balance: BalanceCommand {

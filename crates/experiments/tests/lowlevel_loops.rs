@@ -291,34 +291,43 @@ fn left_task_inertia(r: &Runner) -> nalgebra::Matrix3<f64> {
     (ja * minv * ja.transpose()).try_inverse().expect("Λ")
 }
 
-/// The left hand's steady displacement under a constant force `force_n` on it along each axis
-/// of {H} in turn (from 1 s on; body welded to the world, so only the arm answers), measured
-/// from where it stood before the push, and Λ there.
-fn hand_compliance(inertia_shaping: bool, force_n: f64) -> ([[f64; 3]; 3], nalgebra::Matrix3<f64>) {
+/// The left hand's steady displacement (from where it stood just before 1 s) when from 1 s on its
+/// target carries the feed-forward force `ff_n` ({H}) and a push `push_n` ({I}) acts on the hand —
+/// body welded to the world, so only the arm answers —, and Λ just before 1 s.
+fn hand_displacement(
+    inertia_shaping: bool,
+    ff_n: [f64; 3],
+    push_n: [f64; 3],
+) -> ([f64; 3], nalgebra::Matrix3<f64>) {
     let mut sc = scenario("balance_alone");
     sc.file.initial.lean_x_deg = 0.0;
     sc.sim.plant.lock_body = true;
     sc.lowlevel.impedance.inertia_shaping = inertia_shaping;
+    sc.file.disturbances = vec![attendant_sim::Disturbance::HandPush {
+        side: 0,
+        start_s: 1.0,
+        duration_s: 10.0,
+        force_i_n: push_n,
+    }];
+    let mut r = Runner::new(&sc).expect("runner");
+    while r.sim().state().time_s < 0.99 && r.step() {}
+    let before = left_hand_error(&mut r);
+    let lambda = left_task_inertia(&r);
+    r.setpoint_mut().ee[0].force_h_n = ff_n;
+    while r.sim().state().time_s < 4.0 && r.step() {}
+    let after = left_hand_error(&mut r);
+    (std::array::from_fn(|k| after[k] - before[k]), lambda)
+}
+
+/// The left hand's steady displacement under a constant force `force_n` on it along each axis
+/// of {H} in turn ([`hand_displacement`] without a feed-forward), and Λ before the last push.
+fn hand_compliance(inertia_shaping: bool, force_n: f64) -> ([[f64; 3]; 3], nalgebra::Matrix3<f64>) {
     let mut e = [[0.0; 3]; 3];
     let mut lambda = nalgebra::Matrix3::zeros();
     for axis in 0..3 {
         let mut f = [0.0; 3];
         f[axis] = force_n;
-        sc.file.disturbances = vec![attendant_sim::Disturbance::HandPush {
-            side: 0,
-            start_s: 1.0,
-            duration_s: 10.0,
-            force_i_n: f,
-        }];
-        let mut r = Runner::new(&sc).expect("runner");
-        while r.sim().state().time_s < 0.99 && r.step() {}
-        let before = left_hand_error(&mut r);
-        lambda = left_task_inertia(&r);
-        while r.sim().state().time_s < 4.0 && r.step() {}
-        let after = left_hand_error(&mut r);
-        for k in 0..3 {
-            e[axis][k] = after[k] - before[k];
-        }
+        (e[axis], lambda) = hand_displacement(inertia_shaping, [0.0; 3], f);
     }
     (e, lambda)
 }
@@ -386,32 +395,6 @@ fn without_inertia_shaping_a_force_on_the_hand_meets_the_configured_stiffness() 
     assert!(eig.min() < md.iter().cloned().fold(f64::INFINITY, f64::min));
 }
 
-/// The left hand's steady displacement (from where it stood before) when from 1 s on its target
-/// carries the feed-forward force `ff_n` and a push `push_n` acts on the hand (body welded).
-fn hand_displacement_with_feedforward(
-    inertia_shaping: bool,
-    ff_n: [f64; 3],
-    push_n: [f64; 3],
-) -> [f64; 3] {
-    let mut sc = scenario("balance_alone");
-    sc.file.initial.lean_x_deg = 0.0;
-    sc.sim.plant.lock_body = true;
-    sc.lowlevel.impedance.inertia_shaping = inertia_shaping;
-    sc.file.disturbances = vec![attendant_sim::Disturbance::HandPush {
-        side: 0,
-        start_s: 1.0,
-        duration_s: 10.0,
-        force_i_n: push_n,
-    }];
-    let mut r = Runner::new(&sc).expect("runner");
-    while r.sim().state().time_s < 0.99 && r.step() {}
-    let before = left_hand_error(&mut r);
-    r.setpoint_mut().ee[0].force_h_n = ff_n;
-    while r.sim().state().time_s < 4.0 && r.step() {}
-    let after = left_hand_error(&mut r);
-    std::array::from_fn(|k| after[k] - before[k])
-}
-
 #[test]
 fn a_feed_forward_force_met_by_the_held_object_leaves_the_hand_at_its_target() {
     // the hand pushes with F (EeTarget::force_h_n) against a handle answering with −F: the
@@ -431,8 +414,8 @@ fn a_feed_forward_force_met_by_the_held_object_leaves_the_hand_at_its_target() {
                 v[axis] = n;
                 v
             };
-            let met = hand_displacement_with_feedforward(shaping, along(f), along(-f));
-            let free = hand_displacement_with_feedforward(shaping, along(f), [0.0; 3]);
+            let (met, _) = hand_displacement(shaping, along(f), along(-f));
+            let (free, _) = hand_displacement(shaping, along(f), [0.0; 3]);
             println!(
                 "shaping {shaping}, axis {axis}: {f} N met by −{f} N {:+.5} {:+.5} {:+.5} m; alone {:+.4} {:+.4} {:+.4} m (F/K̄ {:.4})",
                 met[0],

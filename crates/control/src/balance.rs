@@ -73,6 +73,16 @@ pub struct BalanceConfig {
     /// measured rates alone. The model comes from the robot description (`LowLevel` builds
     /// it); without one (a bare [`Balancer::new`]) the flag changes nothing.
     pub dead_reckon_with_model: bool,
+    /// Cut-off of the filters that give an IMU gap its starting point, Hz (with the model on):
+    /// the lean (gyro-propagated, pulled towards the attitude reading), the balancer's torque
+    /// and the lean acceleration (differentiated gyro rates). A gap then starts from the
+    /// filtered lean at the filtered acceleration and adds the model's increments from the
+    /// filtered torque — not from the last raw sample at rest, whose noise the balancer would
+    /// otherwise answer with a torque offset held through the gap (perturbed MPC seeds 396,
+    /// 400, 461: 3–4 N·m from a 2.5σ sample, the true lean rate past its limit;
+    /// docs/balancing.md). 0 starts from the last sample at zero acceleration. Typical 5–15.
+    #[serde(default)]
+    pub dead_reckon_filter_hz: f64,
 }
 
 impl BalanceConfig {
@@ -105,6 +115,7 @@ impl BalanceConfig {
         positive("yaw_torque_limit_n_m", self.yaw_torque_limit_n_m)?;
         positive("fall_lean_rad", self.fall_lean_rad)?;
         positive("ball_radius_m", self.ball_radius_m)?;
+        non_negative("dead_reckon_filter_hz", self.dead_reckon_filter_hz)?;
         if self.fall_lean_rad <= self.lean_limit_rad {
             return Err(FieldError::new(
                 "fall_lean_rad",
@@ -222,12 +233,14 @@ impl LeanResponseModel {
     }
 }
 
-/// The state an IMU gap is dead-reckoned from: the last measured lean and the torque applied
-/// after it.
+/// The state an IMU gap is dead-reckoned from: the lean and the torque it started from and the
+/// lean acceleration at that moment (filtered, or the last sample at rest: see
+/// [`BalanceConfig::dead_reckon_filter_hz`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct GapAnchor {
     lean_rad: [f64; 2],
     torque_n_m: [f64; 2],
+    accel_rad_s2: [f64; 2],
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -252,6 +265,22 @@ pub struct Balancer {
     model: Option<LeanResponseModel>,
     gap: Option<GapAnchor>,
     last_torque_n_m: [f64; 2],
+    /// The filtered starting point of a gap (`dead_reckon_filter_hz`); `None` at the start and
+    /// after a gap until a fresh IMU sample primes it again.
+    gap_start: Option<GapStartFilter>,
+}
+
+/// Filters of what an IMU gap starts from (see [`BalanceConfig::dead_reckon_filter_hz`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct GapStartFilter {
+    /// Gyro-propagated lean pulled towards the attitude reading [x, y], rad.
+    lean_rad: [f64; 2],
+    /// Low-passed lean acceleration from the differentiated gyro rates, rad/s².
+    accel_rad_s2: [f64; 2],
+    /// Low-passed ball torque the balancer applied, N·m.
+    torque_n_m: [f64; 2],
+    /// The last sample's lean rates, rad/s.
+    rate_rad_s: [f64; 2],
 }
 
 impl Balancer {
@@ -270,6 +299,7 @@ impl Balancer {
             model: None,
             gap: None,
             last_torque_n_m: [0.0; 2],
+            gap_start: None,
         })
     }
 
@@ -315,6 +345,7 @@ impl Balancer {
         let imu_ok = input.imu_valid && finite_imu(&input.imu);
         let ball_ok = input.ball_valid && finite_ball(&input.ball);
         if imu_ok {
+            self.track_gap_start(&input.imu, dt);
             self.last_imu = input.imu;
             self.gap = None;
         } else {
@@ -327,13 +358,29 @@ impl Balancer {
             // 160–197 ms gaps (perturbed constrained seeds 231, 372, 396, 438, 837).
             let m = &mut self.last_imu;
             if let Some(model) = &self.model {
-                let anchor = *self.gap.get_or_insert(GapAnchor {
-                    lean_rad: [m.lean_x_rad, m.lean_y_rad],
-                    torque_n_m: self.last_torque_n_m,
-                });
+                let anchor = match (self.gap, self.gap_start) {
+                    (Some(a), _) => a,
+                    (None, Some(f)) => {
+                        // the gap starts from the filtered lean
+                        m.lean_x_rad = f.lean_rad[0];
+                        m.lean_y_rad = f.lean_rad[1];
+                        GapAnchor {
+                            lean_rad: f.lean_rad,
+                            torque_n_m: f.torque_n_m,
+                            accel_rad_s2: f.accel_rad_s2,
+                        }
+                    }
+                    (None, None) => GapAnchor {
+                        lean_rad: [m.lean_x_rad, m.lean_y_rad],
+                        torque_n_m: self.last_torque_n_m,
+                        accel_rad_s2: [0.0; 2],
+                    },
+                };
+                self.gap = Some(anchor);
                 let lean = [m.lean_x_rad, m.lean_y_rad];
                 let accel: [f64; 2] = std::array::from_fn(|p| {
-                    model.gravity_gain_1_s2[p] * (lean[p] - anchor.lean_rad[p])
+                    anchor.accel_rad_s2[p]
+                        + model.gravity_gain_1_s2[p] * (lean[p] - anchor.lean_rad[p])
                         - model.torque_gain_rad_s2_per_n_m[p]
                             * (self.last_torque_n_m[p] - anchor.torque_n_m[p])
                 });
@@ -344,6 +391,8 @@ impl Balancer {
             m.lean_x_rad += m.lean_x_rate_rad_s * dt;
             m.lean_y_rad += m.lean_y_rate_rad_s * dt;
             m.yaw_rad += m.yaw_rate_rad_s * dt;
+            // the filters start again after the gap
+            self.gap_start = None;
             status = BalanceStatus::HeldLastGoodInput;
         }
         if ball_ok {
@@ -465,6 +514,41 @@ impl Balancer {
         out.status = status;
         self.last_torque_n_m = out.ball_torque_n_m;
         out
+    }
+
+    /// Updates the filtered starting point of a gap from a fresh IMU sample and the torque
+    /// applied since the last one (`dead_reckon_filter_hz`; off at 0 or without a model).
+    fn track_gap_start(&mut self, imu: &ImuReading, dt: f64) {
+        let f = self.cfg.dead_reckon_filter_hz;
+        if f <= 0.0 || self.model.is_none() {
+            return;
+        }
+        let lean = [imu.lean_x_rad, imu.lean_y_rad];
+        let rate = [imu.lean_x_rate_rad_s, imu.lean_y_rate_rad_s];
+        let alpha = 1.0 - (-2.0 * std::f64::consts::PI * f * dt).exp();
+        self.gap_start = Some(match self.gap_start {
+            None => GapStartFilter {
+                lean_rad: lean,
+                accel_rad_s2: [0.0; 2],
+                torque_n_m: self.last_torque_n_m,
+                rate_rad_s: rate,
+            },
+            Some(g) => GapStartFilter {
+                lean_rad: std::array::from_fn(|p| {
+                    // propagate on the mean of the two rates, then pull towards the reading
+                    let predicted = g.lean_rad[p] + 0.5 * (g.rate_rad_s[p] + rate[p]) * dt;
+                    predicted + alpha * (lean[p] - predicted)
+                }),
+                accel_rad_s2: std::array::from_fn(|p| {
+                    let raw = (rate[p] - g.rate_rad_s[p]) / dt;
+                    g.accel_rad_s2[p] + alpha * (raw - g.accel_rad_s2[p])
+                }),
+                torque_n_m: std::array::from_fn(|p| {
+                    g.torque_n_m[p] + alpha * (self.last_torque_n_m[p] - g.torque_n_m[p])
+                }),
+                rate_rad_s: rate,
+            },
+        });
     }
 
     /// Whether the fall threshold was ever crossed.

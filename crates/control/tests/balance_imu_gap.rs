@@ -15,11 +15,44 @@ mod common;
 
 const DT: f64 = 0.002;
 
+/// The shipped balancer with the model on or off; the gap starts from the last sample at rest
+/// (`dead_reckon_filter_hz = 0`: the rule these tests check exactly).
 fn config(with_model: bool) -> BalanceConfig {
     BalanceConfig {
         dead_reckon_with_model: with_model,
+        dead_reckon_filter_hz: 0.0,
         ..common::lowlevel_config().balance
     }
+}
+
+/// The shipped balancer, model and gap-start filters on.
+fn filtered_config() -> BalanceConfig {
+    let c = common::lowlevel_config().balance;
+    assert!(c.dead_reckon_with_model && c.dead_reckon_filter_hz > 0.0);
+    c
+}
+
+/// `measured` ticks of the IMU reading `imu(k)`, then one tick without it; the body the
+/// balancer believes in at the end. Zero command, encoders at rest.
+fn believed_after_gap_start(
+    b: &mut Balancer,
+    measured: usize,
+    imu: impl Fn(usize) -> ImuReading,
+) -> ImuReading {
+    for k in 0..=measured {
+        let input = BalanceInput {
+            imu: imu(k),
+            imu_valid: k < measured,
+            ball_valid: true,
+            command: BalanceCommand {
+                release_position: true,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let _ = b.step(&input, DT);
+    }
+    b.body_estimate()
 }
 
 /// 50 ticks of a measured body leaning 0.02 rad forward at 0.05 rad/s, then 100 ticks (0.2 s)
@@ -147,4 +180,107 @@ fn a_negative_or_non_finite_model_gain_is_a_named_error() {
         let e = Balancer::with_lean_model(config(true), bad).expect_err("rejected");
         assert_eq!(e.field, field, "{e:?}");
     }
+}
+
+#[test]
+fn a_gap_carries_the_lean_acceleration_measured_before_it() {
+    // a body tipping at 1 rad/s² and measured without noise; zero model gains, so that the
+    // carried acceleration is all that moves the belief across the gap
+    let a = 1.0;
+    let imu = |k: usize| {
+        let t = k as f64 * DT;
+        ImuReading {
+            lean_x_rad: 0.02 + 0.5 * a * t * t,
+            lean_x_rate_rad_s: a * t,
+            ..Default::default()
+        }
+    };
+    let gap_ticks = 50;
+    let run = |cfg: BalanceConfig| {
+        let mut b = Balancer::with_lean_model(cfg, LeanResponseModel::default()).expect("ok");
+        let _ = believed_after_gap_start(&mut b, 50, imu);
+        for _ in 1..gap_ticks {
+            let _ = b.step(
+                &BalanceInput {
+                    imu_valid: false,
+                    ball_valid: true,
+                    ..Default::default()
+                },
+                DT,
+            );
+        }
+        b.body_estimate()
+    };
+    let filtered = run(filtered_config());
+    let at_rest = run(config(true));
+    // the 10 Hz filter has converged to 1 rad/s² within the 0.1 s measured (to 0.2 %): the
+    // belief's rate grows on at a through the gap, as the body's does
+    let end_t = (50 + gap_ticks - 1) as f64 * DT;
+    let true_rate = a * end_t;
+    assert!(
+        (filtered.lean_x_rate_rad_s - true_rate).abs() < 0.01 * true_rate,
+        "rate {} vs {true_rate}",
+        filtered.lean_x_rate_rad_s
+    );
+    // from rest the rate stays at the last sample's
+    assert!((at_rest.lean_x_rate_rad_s - a * 49.0 * DT).abs() < 1e-12);
+    let true_lean = 0.02 + 0.5 * a * end_t * end_t;
+    assert!(
+        (filtered.lean_x_rad - true_lean).abs() < 0.2 * (at_rest.lean_x_rad - true_lean).abs(),
+        "lean {} / {} vs {true_lean}",
+        filtered.lean_x_rad,
+        at_rest.lean_x_rad
+    );
+}
+
+#[test]
+fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
+    use proptest::prelude::RngCore;
+    use proptest::test_runner::{RngAlgorithm, TestRng};
+    // a body at rest at 0.02 rad, read with 0.0015 rad and 0.006 rad/s of white noise (the
+    // shipped IMU's ×3); over 300 noise draws, the believed lean one tick into the gap
+    let (sigma_lean, sigma_rate) = (0.0015, 0.006);
+    let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]);
+    let mut gauss = move || {
+        let u = |r: &mut TestRng| ((r.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let (u1, u2) = (u(&mut rng), u(&mut rng));
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    };
+    let (mut sq_filtered, mut sq_raw) = (0.0, 0.0);
+    let trials = 300;
+    for _ in 0..trials {
+        let noise: Vec<(f64, f64)> = (0..60).map(|_| (gauss(), gauss())).collect();
+        let imu = |k: usize| ImuReading {
+            lean_x_rad: 0.02 + sigma_lean * noise[k].0,
+            lean_x_rate_rad_s: sigma_rate * noise[k].1,
+            ..Default::default()
+        };
+        let m = model();
+        let f = believed_after_gap_start(
+            &mut Balancer::with_lean_model(filtered_config(), m).expect("ok"),
+            50,
+            imu,
+        );
+        let r = believed_after_gap_start(
+            &mut Balancer::with_lean_model(config(true), m).expect("ok"),
+            50,
+            imu,
+        );
+        sq_filtered += (f.lean_x_rad - 0.02).powi(2);
+        sq_raw += (r.lean_x_rad - 0.02).powi(2);
+    }
+    let (rms_f, rms_r) = (
+        (sq_filtered / trials as f64).sqrt(),
+        (sq_raw / trials as f64).sqrt(),
+    );
+    // expected: the raw start ≈ sqrt(σ_l² + (σ_r dt)²) ≈ 1.5 mrad; the complementary filter
+    // at α = 1 − exp(−2π·10·0.002) = 0.118 passes sqrt(α/(2 − α)) σ_l ≈ 0.38 mrad
+    assert!(
+        (rms_r - sigma_lean).abs() < 0.15 * sigma_lean,
+        "raw start {rms_r}"
+    );
+    assert!(rms_f < 0.4 * rms_r, "filtered {rms_f} vs raw {rms_r}");
+    println!(
+        "start of the gap, RMS lean error: {rms_f:.5} rad filtered, {rms_r:.5} from the last sample"
+    );
 }

@@ -18,11 +18,29 @@ const GAP_S: f64 = 0.2;
 
 /// Worst |dead-reckoned − true| CoM lean over the gap, rad, and the worst true lean rate, rad/s.
 fn gap_errors(start_s: f64, with_model: bool) -> (f64, f64) {
+    let g = gap_run(start_s, |sc| {
+        sc.lowlevel.balance.dead_reckon_with_model = with_model;
+    });
+    (g.worst_err_rad, g.worst_rate_rad_s)
+}
+
+/// What one gap did.
+struct Gap {
+    /// |dead-reckoned − true| CoM lean on the gap's first balancer tick, rad.
+    start_err_rad: f64,
+    /// Worst |dead-reckoned − true| CoM lean over the gap, rad.
+    worst_err_rad: f64,
+    /// Worst true lean rate over the gap, rad/s.
+    worst_rate_rad_s: f64,
+}
+
+/// `push_step_occupied` with an IMU gap of `GAP_S` from `start_s`, the scenario changed by `edit`.
+fn gap_run(start_s: f64, edit: impl FnOnce(&mut Scenario)) -> Gap {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut sc =
         Scenario::load(&root.join("config/scenarios/push_step_occupied.toml")).expect("scenario");
     sc.file.duration_s = start_s + GAP_S + 0.1;
-    sc.lowlevel.balance.dead_reckon_with_model = with_model;
+    edit(&mut sc);
     sc.file.faults = vec![Fault::Dropout {
         sensor: SensorKind::Imu,
         start_s,
@@ -30,6 +48,7 @@ fn gap_errors(start_s: f64, with_model: bool) -> (f64, f64) {
     }];
     let mut runner = Runner::new(&sc).expect("runner");
     let mut worst_err: f64 = 0.0;
+    let mut start_err: Option<f64> = None;
     let mut worst_rate: f64 = 0.0;
     let mut prev: Option<(f64, [f64; 2])> = None;
     while runner.step() {
@@ -49,12 +68,16 @@ fn gap_errors(start_s: f64, with_model: bool) -> (f64, f64) {
             && st.time_s < start_s + GAP_S
         {
             let est = report.balance.com_lean_rad;
-            worst_err = worst_err
-                .max((est[0] - truth[0]).abs())
-                .max((est[1] - truth[1]).abs());
+            let err = (est[0] - truth[0]).abs().max((est[1] - truth[1]).abs());
+            worst_err = worst_err.max(err);
+            start_err.get_or_insert(err);
         }
     }
-    (worst_err, worst_rate)
+    Gap {
+        start_err_rad: start_err.expect("the gap was seen"),
+        worst_err_rad: worst_err,
+        worst_rate_rad_s: worst_rate,
+    }
 }
 
 #[test]
@@ -67,9 +90,11 @@ fn the_dead_reckoned_lean_follows_the_body_across_an_imu_gap() {
             "gap at {start_s:.2} s: worst lean error {err_model:.5} rad with the model, {err_rates:.5} at the last rates; \
              worst true lean rate {rate_model:.3} / {rate_rates:.3} rad/s"
         );
-        // measured (sixteenth session): 0.0019 / 0.0033 / 0.0103 rad with the model; at cruise
-        // there is little torque change to follow and the two are alike (0.0022 at the last
-        // rates), at the turn step the frontal lean changes under the gap (0.0120)
+        // measured (nineteenth session, the gap starting from the filtered lean, torque and
+        // acceleration): 0.0030 / 0.0021 / 0.0036 rad with the model (0.0019 / 0.0033 / 0.0103
+        // from the last sample at rest, sixteenth session); at cruise there is little torque
+        // change to follow and the two are alike (0.0022 at the last rates), at the turn step
+        // the frontal lean changes under the gap (0.0120)
         assert!(
             err_model < 0.012,
             "gap at {start_s} s: the dead-reckoned lean is {err_model} rad off"
@@ -87,4 +112,56 @@ fn the_dead_reckoned_lean_follows_the_body_across_an_imu_gap() {
             );
         }
     }
+}
+
+/// Regression (perturbed MPC seeds 396, 400, 461, sensor noise ×2–2.3): a gap started from the
+/// last raw IMU sample, whose noise (2.5σ: 0.003 rad) the balancer answered with a 3–4 N·m
+/// torque offset held through the gap — the body accelerated at 1.5–2 rad/s² the balancer did
+/// not see, its true lean rate 0.40–0.42 rad/s at the gap's end. With
+/// `dead_reckon_filter_hz` the gap starts from the filtered lean, torque and acceleration.
+/// Here at noise ×3, 0.18 s gaps at twelve moments of the cruise, each with its own noise seed.
+#[test]
+fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
+    let starts: Vec<f64> = (0..12).map(|k| 2.0 + 0.23 * k as f64).collect();
+    let run = |filter_hz: f64| -> Vec<Gap> {
+        starts
+            .iter()
+            .enumerate()
+            .map(|(k, &s)| {
+                gap_run(s, |sc| {
+                    sc.sim.sensors.noise_scale *= 3.0;
+                    sc.file.seed = 1000 + k as u64;
+                    sc.lowlevel.balance.dead_reckon_filter_hz = filter_hz;
+                })
+            })
+            .collect()
+    };
+    let rms = |g: &[Gap], f: fn(&Gap) -> f64| {
+        (g.iter().map(|x| f(x).powi(2)).sum::<f64>() / g.len() as f64).sqrt()
+    };
+    let worst = |g: &[Gap], f: fn(&Gap) -> f64| g.iter().map(f).fold(0.0, f64::max);
+    let raw = run(0.0);
+    let filtered = run(10.0);
+    for (name, g) in [("last sample", &raw), ("filtered", &filtered)] {
+        println!(
+            "{name}: start error RMS {:.5} rad, worst-over-gap RMS {:.5} rad (max {:.5}), worst true lean rate {:.3} rad/s",
+            rms(g, |x| x.start_err_rad),
+            rms(g, |x| x.worst_err_rad),
+            worst(g, |x| x.worst_err_rad),
+            worst(g, |x| x.worst_rate_rad_s),
+        );
+    }
+    // measured (nineteenth session): start error RMS 0.00231 → 0.00145 rad (the IMU's bias is
+    // in both), worst error over the gap RMS 0.0235 → 0.0084 rad (max 0.042 → 0.017), worst
+    // true lean rate 0.450 → 0.183 rad/s (the suite's limit 0.2 + 0.2)
+    assert!(rms(&filtered, |x| x.start_err_rad) < 0.8 * rms(&raw, |x| x.start_err_rad));
+    assert!(rms(&filtered, |x| x.worst_err_rad) < 0.5 * rms(&raw, |x| x.worst_err_rad));
+    let (rate_raw, rate_filtered) = (
+        worst(&raw, |x| x.worst_rate_rad_s),
+        worst(&filtered, |x| x.worst_rate_rad_s),
+    );
+    assert!(
+        rate_filtered < 0.3 && rate_filtered < 0.6 * rate_raw,
+        "worst true lean rate {rate_filtered} rad/s filtered, {rate_raw} from the last sample"
+    );
 }

@@ -330,6 +330,26 @@ fn regression_the_lean_rate_ran_past_its_limit_in_an_imu_gap() {
     );
 }
 
+/// What broke (eighteenth session's 1000-run perturbed suite): the MPC's last three failures —
+/// seeds 396, 400, 461, noise ×2.3–2.9 — were the true lean rate at 0.40–0.42 rad/s (0.2 + 0.2) at
+/// the end of a 0.18 s IMU drop-out, and seed 315 (a 0.09 s drop-out, noise ×2) broke the arm
+/// force limit for baseline and constrained (115 / 110 N). The gap started from the last raw
+/// sample at rest: its noise (2.5σ in 461) became a torque offset held through the gap that the
+/// dead reckoning did not see, and an acceleration already under way (396) was dropped. With the
+/// gap starting from the filtered lean, torque and lean acceleration (`dead_reckon_filter_hz`,
+/// docs/balancing.md "Where a gap starts") every achieved limit holds.
+#[test]
+fn regression_a_noisy_imu_sample_held_through_a_gap_ran_the_lean_rate_past_its_limit() {
+    check_achieved_perturbed(
+        &[
+            (Variant::ALL[0], &[315_u64][..]),
+            (Variant::ALL[1], &[315_u64][..]),
+            (Variant::ALL[2], &[396_u64, 400, 461][..]),
+        ],
+        true,
+    );
+}
+
 /// What broke (sixteenth session, printed every 2 ms where a grasp force passed 95–100 N): in
 /// the baseline's arm-force failures a shoulder joint j2 sat at or past its −2° stop while the
 /// impedance law's own task force was 30–60 N — braking or reversing a heavy chair, the body

@@ -114,7 +114,7 @@ fn the_dead_reckoned_lean_follows_the_body_across_an_imu_gap() {
     }
 }
 
-/// Regression (perturbed MPC seeds 396, 400, 461, sensor noise ×2–2.3): a gap started from the
+/// Regression (perturbed MPC seeds 396, 400, 461, sensor noise ×2.3–2.9): a gap started from the
 /// last raw IMU sample, whose noise (2.5σ: 0.003 rad) the balancer answered with a 3–4 N·m
 /// torque offset held through the gap — the body accelerated at 1.5–2 rad/s² the balancer did
 /// not see, its true lean rate 0.40–0.42 rad/s at the gap's end. With

@@ -437,6 +437,35 @@ fn regression_the_baseline_slowed_too_late_for_a_veering_chair() {
     check_achieved(&[(Variant::ALL[0], &[464_u64, 795, 809, 971][..])]);
 }
 
+/// Open (nineteenth session): the runs of the 1000-seed suite that still break an achieved
+/// limit, all the quasi-static formulations' shoulder-stop class — a heavy chair braked, reversed
+/// or turned pulls an arm onto its j2 stop, which then carries the handle's force
+/// (docs/constraint-suite.md, nineteenth session): unperturbed baseline 677 (101.6 N),
+/// constrained 821 (103.5 N). It fails while any of them breaks a limit; ignored so that CI
+/// stays green, run with `-- --ignored`. A seed that holds moves to a named regression.
+#[test]
+#[ignore = "open: the quasi-static shoulder-stop violations (docs/constraint-suite.md)"]
+fn open_violations_left_in_the_1000_seed_suite() {
+    check_achieved(&[
+        (Variant::ALL[0], &[677_u64][..]),
+        (Variant::ALL[1], &[821_u64][..]),
+    ]);
+}
+
+/// The perturbed half of [`open_violations_left_in_the_1000_seed_suite`]: baseline 145 (hand
+/// 0.150 m), 523, 634, 677 (102–103 N); constrained 634 (104.9 N), 821 (100.3 N).
+#[test]
+#[ignore = "open: the quasi-static shoulder-stop violations (docs/constraint-suite.md)"]
+fn open_perturbed_violations_left_in_the_1000_seed_suite() {
+    check_achieved_perturbed(
+        &[
+            (Variant::ALL[0], &[145_u64, 523, 634, 677][..]),
+            (Variant::ALL[1], &[634_u64, 821][..]),
+        ],
+        true,
+    );
+}
+
 fn check_achieved(cases: &[(Variant, &[u64])]) {
     check_achieved_perturbed(cases, false)
 }

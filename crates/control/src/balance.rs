@@ -74,13 +74,14 @@ pub struct BalanceConfig {
     /// it); without one (a bare [`Balancer::new`]) the flag changes nothing.
     pub dead_reckon_with_model: bool,
     /// Cut-off of the filters that give an IMU gap its starting point, Hz (with the model on):
-    /// the lean (gyro-propagated, pulled towards the attitude reading), the balancer's torque
-    /// and the lean acceleration (differentiated gyro rates). A gap then starts from the
-    /// filtered lean at the filtered acceleration and adds the model's increments from the
-    /// filtered torque — not from the last raw sample at rest, whose noise the balancer would
+    /// the lean (gyro-propagated, pulled towards the attitude reading) where the belief starts,
+    /// and low-passes of the lean, the lean acceleration (differenced gyro rates) and the
+    /// balancer's torque, from which the model's increments run — not from the last raw sample
+    /// at rest, whose noise the balancer would
     /// otherwise answer with a torque offset held through the gap (perturbed MPC seeds 396,
     /// 400, 461: 3–4 N·m from a 2.5σ sample, the true lean rate past its limit;
-    /// docs/balancing.md). 0 starts from the last sample at zero acceleration. Typical 5–15.
+    /// docs/balancing.md). 0 starts from the last sample at zero acceleration. Typical 2–10
+    /// (3 shipped: the lag is ≈ 1/(2π f), the noise passed ∝ α = 1 − exp(−2π f dt)).
     #[serde(default)]
     pub dead_reckon_filter_hz: f64,
 }
@@ -270,11 +271,23 @@ pub struct Balancer {
     gap_start: Option<GapStartFilter>,
 }
 
+/// Bound on one sample's differenced lean acceleration, rad/s². A glitching gyro sample (finite,
+/// so accepted) must not become a carried acceleration that topples the belief in the next gap;
+/// a balanced body cannot approach this: our robot's gravity and drive together give
+/// `k_g φ_fall + k_τ τ_max` ≈ 40 · 0.35 + 0.45 · 60 ≈ 41 rad/s², a 100 N push 1.3 m up a few
+/// rad/s² more, while gyro noise differenced at 500 Hz is ≈ 1.4–4 rad/s² (1σ, ×1–3).
+const MAX_LEAN_ACCEL_RAD_S2: f64 = 100.0;
+
 /// Filters of what an IMU gap starts from (see [`BalanceConfig::dead_reckon_filter_hz`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct GapStartFilter {
-    /// Gyro-propagated lean pulled towards the attitude reading [x, y], rad.
+    /// Gyro-propagated lean pulled towards the attitude reading [x, y], rad: where the belief
+    /// starts (no lag).
     lean_rad: [f64; 2],
+    /// Low-passed lean [x, y], rad: the gravity term's reference, lagged as the acceleration and
+    /// the torque are, so that the three describe the same (filtered) instant — the linear
+    /// model holds between filtered signals as between raw ones.
+    lean_lp_rad: [f64; 2],
     /// Low-passed lean acceleration from the differentiated gyro rates, rad/s².
     accel_rad_s2: [f64; 2],
     /// Low-passed ball torque the balancer applied, N·m.
@@ -323,7 +336,9 @@ impl Balancer {
     }
 
     /// The body orientation and rates the balancer used on its last tick: the IMU's reading, or
-    /// across an IMU gap the last one carried forward at its rates (dead reckoning).
+    /// across an IMU gap the dead-reckoned body — from the filtered lean or the last reading
+    /// (see [`BalanceConfig::dead_reckon_filter_hz`]), carried forward at its rates and the
+    /// model's accelerations.
     pub fn body_estimate(&self) -> ImuReading {
         self.last_imu
     }
@@ -338,7 +353,8 @@ impl Balancer {
     pub fn step(&mut self, input: &BalanceInput, dt_s: f64) -> BalanceOutput {
         let mut status = BalanceStatus::Ok;
         let dt = if dt_s.is_finite() && dt_s > 0.0 {
-            dt_s.min(0.05)
+            // at least 0.1 ms: a vanishing tick would blow up every difference quotient
+            dt_s.clamp(1e-4, 0.05)
         } else {
             0.002
         };
@@ -365,7 +381,7 @@ impl Balancer {
                         m.lean_x_rad = f.lean_rad[0];
                         m.lean_y_rad = f.lean_rad[1];
                         GapAnchor {
-                            lean_rad: f.lean_rad,
+                            lean_rad: f.lean_lp_rad,
                             torque_n_m: f.torque_n_m,
                             accel_rad_s2: f.accel_rad_s2,
                         }
@@ -526,9 +542,10 @@ impl Balancer {
         let lean = [imu.lean_x_rad, imu.lean_y_rad];
         let rate = [imu.lean_x_rate_rad_s, imu.lean_y_rate_rad_s];
         let alpha = 1.0 - (-2.0 * std::f64::consts::PI * f * dt).exp();
-        self.gap_start = Some(match self.gap_start {
+        let next = match self.gap_start {
             None => GapStartFilter {
                 lean_rad: lean,
+                lean_lp_rad: lean,
                 accel_rad_s2: [0.0; 2],
                 torque_n_m: self.last_torque_n_m,
                 rate_rad_s: rate,
@@ -539,16 +556,32 @@ impl Balancer {
                     let predicted = g.lean_rad[p] + 0.5 * (g.rate_rad_s[p] + rate[p]) * dt;
                     predicted + alpha * (lean[p] - predicted)
                 }),
+                lean_lp_rad: std::array::from_fn(|p| {
+                    g.lean_lp_rad[p] + alpha * (lean[p] - g.lean_lp_rad[p])
+                }),
                 accel_rad_s2: std::array::from_fn(|p| {
-                    let raw = (rate[p] - g.rate_rad_s[p]) / dt;
+                    let raw = ((rate[p] - g.rate_rad_s[p]) / dt)
+                        .clamp(-MAX_LEAN_ACCEL_RAD_S2, MAX_LEAN_ACCEL_RAD_S2);
                     g.accel_rad_s2[p] + alpha * (raw - g.accel_rad_s2[p])
                 }),
+                // the torque applied since the last sample: the interval the rates' difference
+                // spans
                 torque_n_m: std::array::from_fn(|p| {
                     g.torque_n_m[p] + alpha * (self.last_torque_n_m[p] - g.torque_n_m[p])
                 }),
                 rate_rad_s: rate,
             },
-        });
+        };
+        let finite = next
+            .lean_rad
+            .iter()
+            .chain(&next.lean_lp_rad)
+            .chain(&next.accel_rad_s2)
+            .chain(&next.torque_n_m)
+            .chain(&next.rate_rad_s)
+            .all(|v| v.is_finite());
+        // a non-finite state (overflowing readings) starts the filters again
+        self.gap_start = finite.then_some(next);
     }
 
     /// Whether the fall threshold was ever crossed.

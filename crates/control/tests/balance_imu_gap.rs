@@ -196,9 +196,11 @@ fn a_gap_carries_the_lean_acceleration_measured_before_it() {
         }
     };
     let gap_ticks = 50;
+    // 0.5 s measured: the filter (3 Hz shipped, α = 0.037 per tick) converges to 1e-4
+    const MEASURED: usize = 250;
     let run = |cfg: BalanceConfig| {
         let mut b = Balancer::with_lean_model(cfg, LeanResponseModel::default()).expect("ok");
-        let _ = believed_after_gap_start(&mut b, 50, imu);
+        let _ = believed_after_gap_start(&mut b, MEASURED, imu);
         for _ in 1..gap_ticks {
             let _ = b.step(
                 &BalanceInput {
@@ -213,9 +215,9 @@ fn a_gap_carries_the_lean_acceleration_measured_before_it() {
     };
     let filtered = run(filtered_config());
     let at_rest = run(config(true));
-    // the 10 Hz filter has converged to 1 rad/s² within the 0.1 s measured (to 0.2 %): the
-    // belief's rate grows on at a through the gap, as the body's does
-    let end_t = (50 + gap_ticks - 1) as f64 * DT;
+    // the filter has converged to 1 rad/s² within the 0.5 s measured: the belief's rate grows
+    // on at a through the gap, as the body's does
+    let end_t = (MEASURED + gap_ticks - 1) as f64 * DT;
     let true_rate = a * end_t;
     assert!(
         (filtered.lean_x_rate_rad_s - true_rate).abs() < 0.01 * true_rate,
@@ -223,7 +225,7 @@ fn a_gap_carries_the_lean_acceleration_measured_before_it() {
         filtered.lean_x_rate_rad_s
     );
     // from rest the rate stays at the last sample's
-    assert!((at_rest.lean_x_rate_rad_s - a * 49.0 * DT).abs() < 1e-12);
+    assert!((at_rest.lean_x_rate_rad_s - a * (MEASURED - 1) as f64 * DT).abs() < 1e-12);
     let true_lean = 0.02 + 0.5 * a * end_t * end_t;
     assert!(
         (filtered.lean_x_rad - true_lean).abs() < 0.2 * (at_rest.lean_x_rad - true_lean).abs(),
@@ -248,8 +250,10 @@ fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
     };
     let (mut sq_filtered, mut sq_raw) = (0.0, 0.0);
     let trials = 300;
+    // 0.5 s measured: the complementary filter forgets its first sample
+    const MEASURED: usize = 250;
     for _ in 0..trials {
-        let noise: Vec<(f64, f64)> = (0..60).map(|_| (gauss(), gauss())).collect();
+        let noise: Vec<(f64, f64)> = (0..=MEASURED).map(|_| (gauss(), gauss())).collect();
         let imu = |k: usize| ImuReading {
             lean_x_rad: 0.02 + sigma_lean * noise[k].0,
             lean_x_rate_rad_s: sigma_rate * noise[k].1,
@@ -258,12 +262,12 @@ fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
         let m = model();
         let f = believed_after_gap_start(
             &mut Balancer::with_lean_model(filtered_config(), m).expect("ok"),
-            50,
+            MEASURED,
             imu,
         );
         let r = believed_after_gap_start(
             &mut Balancer::with_lean_model(config(true), m).expect("ok"),
-            50,
+            MEASURED,
             imu,
         );
         sq_filtered += (f.lean_x_rad - 0.02).powi(2);
@@ -274,13 +278,86 @@ fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
         (sq_raw / trials as f64).sqrt(),
     );
     // expected: the raw start ≈ sqrt(σ_l² + (σ_r dt)²) ≈ 1.5 mrad; the complementary filter
-    // at α = 1 − exp(−2π·10·0.002) = 0.118 passes sqrt(α/(2 − α)) σ_l ≈ 0.38 mrad
+    // with α = 1 − exp(−2π f dt) passes sqrt(α/(2 − α)) σ_l of the attitude noise (the gyro's
+    // share, σ_r dt / sqrt(α (2 − α)), is a tenth of it): 0.21 mrad at the shipped 3 Hz
     assert!(
         (rms_r - sigma_lean).abs() < 0.15 * sigma_lean,
         "raw start {rms_r}"
     );
-    assert!(rms_f < 0.4 * rms_r, "filtered {rms_f} vs raw {rms_r}");
+    let f_hz = filtered_config().dead_reckon_filter_hz;
+    let alpha = 1.0 - (-2.0 * std::f64::consts::PI * f_hz * DT).exp();
+    let predicted = (alpha / (2.0 - alpha)).sqrt() * sigma_lean;
+    assert!(
+        (rms_f - predicted).abs() < 0.2 * predicted,
+        "filtered {rms_f} vs predicted {predicted} (raw {rms_r})"
+    );
     println!(
         "start of the gap, RMS lean error: {rms_f:.5} rad filtered, {rms_r:.5} from the last sample"
     );
+}
+
+/// One plane of the balancer's own linear lean model as the plant, closed through the balancer
+/// (`φ̈ = k_g φ − k_τ τ + d`, semi-implicit Euler at the balancer's tick; the ball encoders at
+/// rest), a constant push `d` the balancer's mean torque holds, IMU noise of ×3 the shipped
+/// (0.0015 rad, 0.006 rad/s), a 0.01 rad lean-command step at 0.8 s and an IMU gap of 90 ticks
+/// (0.18 s) from 0.85 s, while the body still answers the step. Returns |believed − true| lean
+/// at the gap's end, rad.
+fn closed_loop_gap_error(cfg: BalanceConfig, seed: u8) -> f64 {
+    use proptest::prelude::RngCore;
+    use proptest::test_runner::{RngAlgorithm, TestRng};
+    let m = model();
+    let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]);
+    let mut gauss = move || {
+        let u = |r: &mut TestRng| ((r.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let (u1, u2) = (u(&mut rng), u(&mut rng));
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    };
+    let (kg, kt) = (m.gravity_gain_1_s2[0], m.torque_gain_rad_s2_per_n_m[0]);
+    let d = 2.0; // rad/s²: ≈ 4.4 N·m of mean torque
+    let mut b = Balancer::with_lean_model(cfg, m).expect("balancer");
+    let (mut phi, mut phid) = (0.0_f64, 0.0_f64);
+    let gap = 425..515;
+    for k in 0..515 {
+        let t = k as f64 * DT;
+        let input = BalanceInput {
+            imu: ImuReading {
+                lean_x_rad: phi + 0.0015 * gauss(),
+                lean_x_rate_rad_s: phid + 0.006 * gauss(),
+                ..Default::default()
+            },
+            imu_valid: !gap.contains(&k),
+            ball_valid: true,
+            command: BalanceCommand {
+                com_lean_rad: [if t >= 0.8 { 0.01 } else { 0.0 }, 0.0],
+                release_position: true,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let tau = b.step(&input, DT).ball_torque_n_m[0];
+        phid += (kg * phi - kt * tau + d) * DT;
+        phi += phid * DT;
+    }
+    // the belief after the last gap tick against the body after that tick's torque
+    (b.body_estimate().lean_x_rad + b.body_estimate().lean_x_rate_rad_s * DT - phi).abs()
+}
+
+#[test]
+fn across_a_gap_in_closed_loop_the_filtered_start_stays_nearer_the_body() {
+    let rms = |cfg: BalanceConfig| {
+        let n = 60;
+        ((1..=n)
+            .map(|s| closed_loop_gap_error(cfg, s as u8).powi(2))
+            .sum::<f64>()
+            / n as f64)
+            .sqrt()
+    };
+    let filtered = rms(filtered_config());
+    let at_rest = rms(config(true));
+    println!(
+        "closed loop, lean error at the gap's end (RMS of 60 noise draws): {filtered:.5} rad filtered, {at_rest:.5} from the last sample at rest"
+    );
+    // measured (nineteenth session): 0.0040 rad filtered at 3 Hz (0.0055 at 5 Hz, 0.0092 at 10),
+    // 0.0214 from the last sample at rest
+    assert!(filtered < 0.3 * at_rest, "{filtered} vs {at_rest}");
 }

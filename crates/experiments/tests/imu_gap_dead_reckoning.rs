@@ -91,8 +91,8 @@ fn the_dead_reckoned_lean_follows_the_body_across_an_imu_gap() {
              worst true lean rate {rate_model:.3} / {rate_rates:.3} rad/s"
         );
         // measured (nineteenth session, the gap starting from the filtered lean, torque and
-        // acceleration): 0.0030 / 0.0021 / 0.0036 rad with the model (0.0019 / 0.0033 / 0.0103
-        // from the last sample at rest, sixteenth session); at cruise there is little torque
+        // acceleration at 3 Hz): 0.0013 / 0.0006 / 0.0034 rad with the model (0.0019 / 0.0033 /
+        // 0.0103 from the last sample at rest, sixteenth session); at cruise there is little torque
         // change to follow and the two are alike (0.0022 at the last rates), at the turn step
         // the frontal lean changes under the gap (0.0120)
         assert!(
@@ -123,7 +123,8 @@ fn the_dead_reckoned_lean_follows_the_body_across_an_imu_gap() {
 #[test]
 fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
     let starts: Vec<f64> = (0..12).map(|k| 2.0 + 0.23 * k as f64).collect();
-    let run = |filter_hz: f64| -> Vec<Gap> {
+    // `None`: as shipped
+    let run = |filter_hz: Option<f64>| -> Vec<Gap> {
         starts
             .iter()
             .enumerate()
@@ -131,7 +132,9 @@ fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
                 gap_run(s, |sc| {
                     sc.sim.sensors.noise_scale *= 3.0;
                     sc.file.seed = 1000 + k as u64;
-                    sc.lowlevel.balance.dead_reckon_filter_hz = filter_hz;
+                    if let Some(f) = filter_hz {
+                        sc.lowlevel.balance.dead_reckon_filter_hz = f;
+                    }
                 })
             })
             .collect()
@@ -140,8 +143,8 @@ fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
         (g.iter().map(|x| f(x).powi(2)).sum::<f64>() / g.len() as f64).sqrt()
     };
     let worst = |g: &[Gap], f: fn(&Gap) -> f64| g.iter().map(f).fold(0.0, f64::max);
-    let raw = run(0.0);
-    let filtered = run(10.0);
+    let raw = run(Some(0.0));
+    let filtered = run(None);
     for (name, g) in [("last sample", &raw), ("filtered", &filtered)] {
         println!(
             "{name}: start error RMS {:.5} rad, worst-over-gap RMS {:.5} rad (max {:.5}), worst true lean rate {:.3} rad/s",
@@ -151,9 +154,10 @@ fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
             worst(g, |x| x.worst_rate_rad_s),
         );
     }
-    // measured (nineteenth session): start error RMS 0.00231 → 0.00145 rad (the IMU's bias is
-    // in both), worst error over the gap RMS 0.0235 → 0.0084 rad (max 0.042 → 0.017), worst
-    // true lean rate 0.450 → 0.183 rad/s (the suite's limit 0.2 + 0.2)
+    // measured (nineteenth session, 3 Hz as shipped): start error RMS 0.00231 → 0.00145 rad
+    // (the IMU's bias is in both), worst error over the gap RMS 0.0235 → 0.0037 rad (max 0.042
+    // → 0.0059; 0.0049 at 5 Hz, 0.0085 at 10), worst true lean rate 0.450 → 0.127 rad/s (the
+    // suite's limit 0.2 + 0.2)
     assert!(rms(&filtered, |x| x.start_err_rad) < 0.8 * rms(&raw, |x| x.start_err_rad));
     assert!(rms(&filtered, |x| x.worst_err_rad) < 0.5 * rms(&raw, |x| x.worst_err_rad));
     let (rate_raw, rate_filtered) = (

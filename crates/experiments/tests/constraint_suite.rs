@@ -25,7 +25,8 @@ fn random_pushing_runs_stay_within_their_limits() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(8);
     // ATTENDANT_SUITE_PERTURB=1 adds noise, pushes and a drop-out; the CI sample runs without
-    // (with them the suite found falls: `regression_perturbed_heavy_chairs_…`)
+    // (with them the suite found falls: `regression_perturbed_heavy_chairs_…`; the perturbed CI
+    // sample is `ci_sample_with_perturbations_holds_every_limit`)
     let perturb = std::env::var("ATTENDANT_SUITE_PERTURB").is_ok_and(|v| v == "1");
     let mut failures = Vec::new();
     // ATTENDANT_SUITE_ONLY=baseline,mpc runs those formulations only
@@ -131,6 +132,31 @@ fn random_pushing_runs_stay_within_their_limits() {
 }
 
 /// Seeds 1..=runs of formulation `v`, run on `threads` threads, in seed order.
+/// The CI sample with the perturbations (noise ×1–3, pushes on body and chair, a sensor
+/// drop-out): seeds 1–8 per formulation hold every commanded and achieved limit. Added in the
+/// nineteenth session, when no perturbed run of seeds 1–1000 fell and the ones still breaking an
+/// achieved limit were the quasi-static shoulder-stop class (none below seed 145); the random
+/// test above keeps the unperturbed sample.
+#[test]
+fn ci_sample_with_perturbations_holds_every_limit() {
+    let template = template();
+    let mut bad = Vec::new();
+    for v in Variant::ALL {
+        for (seed, r) in run_seeds(&template, v, 8, true, 1) {
+            if !(r.passed() && r.achieved_passed()) {
+                bad.push((
+                    v.name(),
+                    seed,
+                    r.fallen,
+                    r.violations.first().cloned(),
+                    r.achieved_violations.first().cloned(),
+                ));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{bad:?}");
+}
+
 fn run_seeds(
     template: &Scenario,
     v: Variant,

@@ -237,17 +237,10 @@ fn a_gap_carries_the_lean_acceleration_measured_before_it() {
 
 #[test]
 fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
-    use proptest::prelude::RngCore;
-    use proptest::test_runner::{RngAlgorithm, TestRng};
     // a body at rest at 0.02 rad, read with 0.0015 rad and 0.006 rad/s of white noise (the
     // shipped IMU's ×3); over 300 noise draws, the believed lean one tick into the gap
     let (sigma_lean, sigma_rate) = (0.0015, 0.006);
-    let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]);
-    let mut gauss = move || {
-        let u = |r: &mut TestRng| ((r.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-        let (u1, u2) = (u(&mut rng), u(&mut rng));
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    };
+    let mut gauss = gaussian(7);
     let (mut sq_filtered, mut sq_raw) = (0.0, 0.0);
     let trials = 300;
     // 0.5 s measured: the complementary filter forgets its first sample
@@ -303,15 +296,8 @@ fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
 /// (0.18 s) from 0.85 s, while the body still answers the step. Returns |believed − true| lean
 /// at the gap's end, rad.
 fn closed_loop_gap_error(cfg: BalanceConfig, seed: u8) -> f64 {
-    use proptest::prelude::RngCore;
-    use proptest::test_runner::{RngAlgorithm, TestRng};
     let m = model();
-    let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]);
-    let mut gauss = move || {
-        let u = |r: &mut TestRng| ((r.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-        let (u1, u2) = (u(&mut rng), u(&mut rng));
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    };
+    let mut gauss = gaussian(seed);
     let (kg, kt) = (m.gravity_gain_1_s2[0], m.torque_gain_rad_s2_per_n_m[0]);
     let d = 2.0; // rad/s²: ≈ 4.4 N·m of mean torque
     let mut b = Balancer::with_lean_model(cfg, m).expect("balancer");
@@ -360,4 +346,16 @@ fn across_a_gap_in_closed_loop_the_filtered_start_stays_nearer_the_body() {
     // measured (nineteenth session): 0.0040 rad filtered at 3 Hz (0.0055 at 5 Hz, 0.0092 at 10),
     // 0.0214 from the last sample at rest
     assert!(filtered < 0.3 * at_rest, "{filtered} vs {at_rest}");
+}
+
+/// Standard normal draws (Box–Muller on a seeded ChaCha stream).
+fn gaussian(seed: u8) -> impl FnMut() -> f64 {
+    use proptest::prelude::RngCore;
+    use proptest::test_runner::{RngAlgorithm, TestRng};
+    let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]);
+    move || {
+        let mut u = || ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        let (u1, u2) = (u(), u());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
 }

@@ -463,33 +463,36 @@ fn regression_the_baseline_slowed_too_late_for_a_veering_chair() {
     check_achieved(&[(Variant::ALL[0], &[464_u64, 795, 809, 971][..])]);
 }
 
-/// Open (nineteenth session): the runs of the 1000-seed suite that still break an achieved
-/// limit, all the quasi-static formulations' shoulder-stop class — a heavy chair braked, reversed
-/// or turned pulls an arm onto its j2 stop, which then carries the handle's force
-/// (docs/constraint-suite.md, nineteenth session): unperturbed baseline 677 (101.6 N),
-/// constrained 821 (103.5 N). It fails while any of them breaks a limit; ignored so that CI
-/// stays green, run with `-- --ignored`. A seed that holds moves to a named regression.
+/// What broke (nineteenth session's 1000-run suites, the quasi-static formulations): a heavy
+/// chair braked, reversed or turned pulled an arm onto its shoulder stop (j2), which then carried
+/// the handle's force (100.3–104.9 N against 80 + 20). Traced (constrained 821): the hand stayed
+/// within 1 cm of its target — the impedance task is position only, the handle sets the hand's
+/// orientation, and the handle's pose relative to the shoulder put j2 on its stop. With both
+/// formulations standing 0.44 m behind the axle (baseline 0.45, constrained 0.46 before;
+/// docs/constraint-suite.md, nineteenth session) every achieved limit holds.
 #[test]
-#[ignore = "open: the quasi-static shoulder-stop violations (docs/constraint-suite.md)"]
-fn open_violations_left_in_the_1000_seed_suite() {
+fn regression_heavy_chairs_pulled_an_arm_onto_its_shoulder_stop_at_the_standoff() {
     check_achieved(&[
         (Variant::ALL[0], &[677_u64][..]),
         (Variant::ALL[1], &[821_u64][..]),
     ]);
-}
-
-/// The perturbed half of [`open_violations_left_in_the_1000_seed_suite`]: baseline 145 (hand
-/// 0.150 m), 523, 634, 677 (102–103 N); constrained 634 (104.9 N), 821 (100.3 N).
-#[test]
-#[ignore = "open: the quasi-static shoulder-stop violations (docs/constraint-suite.md)"]
-fn open_perturbed_violations_left_in_the_1000_seed_suite() {
     check_achieved_perturbed(
         &[
-            (Variant::ALL[0], &[145_u64, 523, 634, 677][..]),
+            (Variant::ALL[0], &[523_u64, 634, 677][..]),
             (Variant::ALL[1], &[634_u64, 821][..]),
         ],
         true,
     );
+}
+
+/// Open (nineteenth session): the one run of the 1000-seed suites that still breaks an achieved
+/// limit — perturbed baseline 145 (134.9 kg, a hand 0.153 m from its target against 0.12 + 0.03
+/// at 6.9 s). It fails while it breaks a limit; ignored so that CI stays green, run with
+/// `-- --ignored`. Once it holds it moves to a named regression.
+#[test]
+#[ignore = "open: perturbed baseline 145's hand displacement (docs/constraint-suite.md)"]
+fn open_perturbed_violations_left_in_the_1000_seed_suite() {
+    check_achieved_perturbed(&[(Variant::ALL[0], &[145_u64][..])], true);
 }
 
 fn check_achieved(cases: &[(Variant, &[u64])]) {

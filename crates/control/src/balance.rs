@@ -77,10 +77,9 @@ pub struct BalanceConfig {
     /// the lean (gyro-propagated, pulled towards the attitude reading) where the belief starts,
     /// and low-passes of the lean, the lean acceleration (differenced gyro rates) and the
     /// balancer's torque, from which the model's increments run — not from the last raw sample
-    /// at rest, whose noise the balancer would
-    /// otherwise answer with a torque offset held through the gap (perturbed MPC seeds 396,
-    /// 400, 461: 3–4 N·m from a 2.5σ sample, the true lean rate past its limit;
-    /// docs/balancing.md). 0 starts from the last sample at zero acceleration. Typical 2–10
+    /// at rest, whose noise the balancer would otherwise answer with a torque offset held
+    /// through the gap (perturbed MPC seeds 396, 400, 461: 3–4 N·m from a 2.5σ sample, the true
+    /// lean rate past its limit; docs/balancing.md). 0 starts from the last sample at zero acceleration. Typical 2–10
     /// (3 shipped: the lag is ≈ 1/(2π f), the noise passed ∝ α = 1 − exp(−2π f dt)).
     #[serde(default)]
     pub dead_reckon_filter_hz: f64,

@@ -343,19 +343,14 @@ fn across_a_gap_in_closed_loop_the_filtered_start_stays_nearer_the_body() {
     println!(
         "closed loop, lean error at the gap's end (RMS of 60 noise draws): {filtered:.5} rad filtered, {at_rest:.5} from the last sample at rest"
     );
-    // measured (nineteenth session): 0.0040 rad filtered at 3 Hz (0.0055 at 5 Hz, 0.0092 at 10),
-    // 0.0214 from the last sample at rest
+    // measured (nineteenth session): 0.0040 rad filtered at 3 Hz (0.0056 at 5 Hz, 0.0094 at 10),
+    // 0.0185 from the last sample at rest
     assert!(filtered < 0.3 * at_rest, "{filtered} vs {at_rest}");
 }
 
-/// Standard normal draws (Box–Muller on a seeded ChaCha stream).
+/// Standard normal draws from a seeded ChaCha stream (the simulator's noise source).
 fn gaussian(seed: u8) -> impl FnMut() -> f64 {
-    use proptest::prelude::RngCore;
-    use proptest::test_runner::{RngAlgorithm, TestRng};
-    let mut rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[seed; 32]);
-    move || {
-        let mut u = || ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-        let (u1, u2) = (u(), u());
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::from_seed([seed; 32]);
+    move || rng.sample(rand_distr::StandardNormal)
 }

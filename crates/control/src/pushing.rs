@@ -255,8 +255,11 @@ pub struct PushingControllerConfig {
     /// resistance of its more loaded wheel), and neither the lateral lean (bounded) nor β (held
     /// by `steering.lead_limit_deg`) turns it back; stopping the push removes that moment and
     /// the hands' couple realigns the chair (the constraint suite's seeds 107 and 244: the
-    /// chair 30–45° across the robot, a hand 0.28–0.35 m from its target). Shipped [0.15, 0.3]
-    /// ([0.1, 0.25] measured no better); typical [0.1, 0.3].
+    /// chair 30–45° across the robot, a hand 0.28–0.35 m from its target). Shipped [0.12, 0.27]
+    /// for the baseline (twentieth session: [0.15, 0.3] let a body push drive the robot into a
+    /// heavy chair veering against the turn, a hand 0.153 m from its target; [0.1, 0.25] and
+    /// [0.1, 0.3] cost an arm-force run each) and [0.15, 0.3] for the other formulations
+    /// (docs/constraint-suite.md); typical [0.1, 0.3].
     #[serde(default)]
     pub veer_slowdown_rad: [f64; 2],
     /// How fast the veer scale `s` moves, 1/s (1: from full command to a stop in 1 s).

@@ -1363,7 +1363,13 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
         let [b0, b1] = cfg.veer_slowdown_rad;
-        assert_eq!([b0, b1], [0.15, 0.3], "{f:?}: shipped band");
+        // the baseline starts slowing sooner (twentieth session, docs/constraint-suite.md)
+        let band = if f == FormulationKind::Baseline {
+            [0.12, 0.27]
+        } else {
+            [0.15, 0.3]
+        };
+        assert_eq!([b0, b1], band, "{f:?}: shipped band");
         let rate = cfg.veer_slowdown_rate_per_s;
         // the baseline stops twice as fast (docs/pushing.md, seventeenth session)
         let shipped = if f == FormulationKind::Baseline {

@@ -135,8 +135,9 @@ fn random_pushing_runs_stay_within_their_limits() {
 /// The CI sample with the perturbations (noise ×1–3, pushes on body and chair, a sensor
 /// drop-out): seeds 1–8 per formulation hold every commanded and achieved limit. Added in the
 /// nineteenth session, when no perturbed run of seeds 1–1000 fell and the ones still breaking an
-/// achieved limit were the quasi-static shoulder-stop class (none below seed 145); the random
-/// test above keeps the unperturbed sample.
+/// achieved limit were the quasi-static shoulder-stop class (none below seed 145; since the
+/// twentieth session none of seeds 1–1000 with any formulation); the random test above keeps
+/// the unperturbed sample.
 #[test]
 fn ci_sample_with_perturbations_holds_every_limit() {
     let template = template();
@@ -485,13 +486,17 @@ fn regression_heavy_chairs_pulled_an_arm_onto_its_shoulder_stop_at_the_standoff(
     );
 }
 
-/// Open (nineteenth session): the one run of the 1000-seed suites that still breaks an achieved
-/// limit — perturbed baseline 145 (134.9 kg, a hand 0.153 m from its target against 0.12 + 0.03
-/// at 6.9 s). It fails while it breaks a limit; ignored so that CI stays green, run with
-/// `-- --ignored`. Once it holds it moves to a named regression.
+/// What broke (nineteenth session, open until the twentieth): perturbed baseline 145 — a
+/// 134.9 kg chair (rolling resistance ×1.83) started from rest into a 0.19 m/s, −0.27 rad/s
+/// ramp while an 81 N push (71 N forward, 40 N sideways in {T}) drove the robot into it for
+/// 0.48 s. The chair broke away and veered against the turn (+0.5 rad/s against −0.27), its
+/// heading in {T} went 0.15 → 0.28 rad while the veer governor only began slowing the command
+/// at 0.15, both arms' task forces sat on their 80 N limit, and hand 0 was 0.153–0.157 m from
+/// its target against 0.12 + 0.03 (6.90–6.94 s). Held with the baseline's veer governor
+/// starting at 0.12 rad (`veer_slowdown_rad` [0.15, 0.3] → [0.12, 0.27]): worst displacement
+/// 1.08× the margin (1.31× before). It fails with the old band (checked).
 #[test]
-#[ignore = "open: perturbed baseline 145's hand displacement (docs/constraint-suite.md)"]
-fn open_perturbed_violations_left_in_the_1000_seed_suite() {
+fn regression_a_body_push_drove_the_robot_into_a_heavy_chair_veering_against_the_turn() {
     check_achieved_perturbed(&[(Variant::ALL[0], &[145_u64][..])], true);
 }
 

@@ -75,6 +75,34 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run the constraint-violation suite: seeded random chairs, floors, events and commands,
+    /// every formulation, checked tick by tick against the controller's limits; print a table,
+    /// write suite.json (docs/constraint-suite.md).
+    Suite {
+        /// Seeds: `dev` (1..=1000, the range changes may be tuned on), `held-out`
+        /// (1000001..=1001000, reported only), `A..=B`, `A..B` or one seed.
+        #[arg(long, default_value = "dev")]
+        seeds: attendant_experiments::suite::SeedRange,
+        /// Add sensor noise, shoves on body and chair and a sensor drop-out to every case.
+        #[arg(long)]
+        perturb: bool,
+        /// Worker threads (default: every core; the report does not depend on it).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// The case distribution: `wide` (the conditions of use) or `narrow` (the one the
+        /// regression tests' seeds refer to).
+        #[arg(long, value_enum, default_value = "wide")]
+        draws: DrawsArg,
+        /// Only these formulations (comma-separated: baseline, constrained, mpc).
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// Output directory (suite.json, table.txt).
+        #[arg(long, default_value = "out/suite")]
+        out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Load, validate and summarise the robot and the wheelchair presets.
     Describe {
         /// Robot description (TOML naming the URDF).
@@ -84,6 +112,12 @@ enum Command {
         #[arg(long)]
         wheelchair: Vec<PathBuf>,
     },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum DrawsArg {
+    Wide,
+    Narrow,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -99,6 +133,15 @@ fn main() -> Result<()> {
     match cli.command {
         Command::Describe { robot, wheelchair } => describe(&robot, &wheelchair),
         Command::Experiments { out, parameters } => experiments(&out, parameters),
+        Command::Suite {
+            seeds,
+            perturb,
+            threads,
+            draws,
+            only,
+            out,
+            quiet,
+        } => suite(seeds, perturb, threads, draws, &only, &out, quiet),
         Command::Compare {
             out,
             quick,
@@ -223,10 +266,25 @@ fn run(
             summary.near_joint_stop_s
         );
     }
-    println!(
-        "  fallen: {}, non-finite commands: {}",
-        summary.fallen, summary.non_finite_commands
-    );
+    if summary.envelope_limited {
+        println!(
+            "  command limits lowered to the balance envelope: {:.3} m/s, {:.3} rad/s, {:.3} m/s² \
+             (docs/pushing.md \"Balance envelope\")",
+            summary.applied_max_speed_m_s,
+            summary.applied_max_yaw_rate_rad_s,
+            summary.applied_max_accel_m_s2
+        );
+    }
+    match summary.fell_at_s {
+        Some(t) => println!(
+            "  FELL at {t:.3} s (run stopped there), non-finite commands: {}",
+            summary.non_finite_commands
+        ),
+        None => println!(
+            "  fallen: false, non-finite commands: {}",
+            summary.non_finite_commands
+        ),
+    }
     println!(
         "log: {} ({} messages; open it in Foxglove: File > Open local file)",
         logged.path.display(),
@@ -271,6 +329,90 @@ fn experiments(out: &Path, parameters: Params) -> Result<()> {
         wall.elapsed().as_secs_f64(),
         out.join("metrics.json").display(),
         out.display()
+    );
+    Ok(())
+}
+
+fn suite(
+    seeds: attendant_experiments::suite::SeedRange,
+    perturb: bool,
+    threads: Option<usize>,
+    draws: DrawsArg,
+    only: &[String],
+    out: &Path,
+    quiet: bool,
+) -> Result<()> {
+    use attendant_experiments::paper::Variant;
+    use attendant_experiments::suite::{self, Draws, SuiteOptions, Tolerances};
+    let root = attendant_experiments::scenario::find_root(&std::env::current_dir()?);
+    let template_path = root.join(suite::TEMPLATE);
+    let template = attendant_experiments::Scenario::load(&template_path)
+        .with_context(|| format!("loading the suite's template {}", template_path.display()))?;
+    let variants: Vec<Variant> = Variant::ALL
+        .into_iter()
+        .filter(|v| only.is_empty() || only.iter().any(|n| n.trim() == v.name()))
+        .collect();
+    anyhow::ensure!(
+        !variants.is_empty(),
+        "--only {only:?} names no formulation (baseline, constrained, mpc)"
+    );
+    let threads = threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    anyhow::ensure!(
+        (1..=64).contains(&threads),
+        "--threads must be 1..=64, got {threads}"
+    );
+    let options = SuiteOptions {
+        draws: match draws {
+            DrawsArg::Wide => Draws::Wide,
+            DrawsArg::Narrow => Draws::Narrow,
+        },
+        perturb,
+        threads,
+        tolerances: Tolerances::default(),
+    };
+    let total = seeds.len() * variants.len() as u64;
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "suite [{bar:40}] {pos}/{len} runs ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let wall = std::time::Instant::now();
+    let report = suite::run_suite(&template, &variants, seeds, &options, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let table = report.table();
+    println!("{table}");
+    for f in &report.formulations {
+        for (seed, drew, what) in f.failures.iter().take(10) {
+            println!("  {} seed {seed}: {what} — {drew}", f.formulation);
+        }
+        if f.failures.len() > 10 {
+            println!(
+                "  {} … {} more in suite.json",
+                f.formulation,
+                f.failures.len() - 10
+            );
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let json_path = out.join("suite.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    let table_path = out.join("table.txt");
+    std::fs::write(&table_path, &table)
+        .with_context(|| format!("writing {}", table_path.display()))?;
+    println!(
+        "{total} runs in {:.0} s on {threads} threads; report: {}",
+        wall.elapsed().as_secs_f64(),
+        json_path.display()
     );
     Ok(())
 }

@@ -44,8 +44,21 @@ pub struct RunSummary {
     pub min_joint_stop_margin_rad: f64,
     /// Time with some arm joint within [`NEAR_JOINT_STOP_RAD`] of its stop, s.
     pub near_joint_stop_s: f64,
-    /// Whether the balancer declared a fall.
+    /// Whether the robot fell: the balancer declared it, or the true body lean passed the
+    /// balancer's `fall_lean_rad` (the balancer cannot see it during an IMU gap), or the plant's
+    /// state stopped being finite. The run ends at the fall ([`Runner::step`] returns false).
     pub fallen: bool,
+    /// Simulated time of the fall, s (None: no fall).
+    pub fell_at_s: Option<f64>,
+    /// Whether the scenario's command limits were lowered to the balance envelope
+    /// ([`limit_to_envelope`]).
+    pub envelope_limited: bool,
+    /// The command's speed limit applied (the scenario's, lowered to the envelope), m/s.
+    pub applied_max_speed_m_s: f64,
+    /// The command's yaw-rate limit applied, rad/s.
+    pub applied_max_yaw_rate_rad_s: f64,
+    /// The command's acceleration limit applied, m/s².
+    pub applied_max_accel_m_s2: f64,
     /// Ticks whose actuator command contained a non-finite value (must be 0).
     pub non_finite_commands: u64,
 }
@@ -79,6 +92,34 @@ pub struct Runner {
     pushing_in: Option<attendant_control::pushing::PushingControllerInput>,
     params: attendant_model::wheelchair::InertialParameters,
     identification: Option<attendant_estimation::identification::ChairIdentification>,
+    command_limits: attendant_control::command::CommandLimits,
+    envelope: attendant_model::lean_force::BalanceEnvelope,
+}
+
+/// The command limits lowered to the balance envelope. Speed and yaw rate share the ball-speed
+/// bound, `√(v² + (s ω)²) ≤ v_b` (the ball swings on the radius `s` about the chair's axle while
+/// it turns): the yaw rate keeps the scenario's limit up to `v_b / (s √2)` — half of the bound's
+/// square, so that neither axis can starve the other — and the speed gets what is left,
+/// `√(v_b² − (s ω)²)`, and no more than the chair's viscous push bound. The acceleration is
+/// lowered to the envelope's. Returns the limits and whether any was lowered.
+pub fn limit_to_envelope(
+    limits: &attendant_control::command::CommandLimits,
+    envelope: &attendant_model::lean_force::BalanceEnvelope,
+    turn_radius_m: f64,
+) -> (attendant_control::command::CommandLimits, bool) {
+    let mut out = *limits;
+    let ball_m_s = envelope.max_ball_speed_m_s;
+    let mut speed_bound_m_s = envelope.max_speed_m_s;
+    if turn_radius_m > 0.0 {
+        out.max_yaw_rate_rad_s = limits
+            .max_yaw_rate_rad_s
+            .min(ball_m_s / (turn_radius_m * std::f64::consts::SQRT_2));
+        let swing_m_s = turn_radius_m * out.max_yaw_rate_rad_s;
+        speed_bound_m_s = speed_bound_m_s.min((ball_m_s.powi(2) - swing_m_s.powi(2)).sqrt());
+    }
+    out.max_speed_m_s = limits.max_speed_m_s.min(speed_bound_m_s);
+    out.max_accel_m_s2 = limits.max_accel_m_s2.min(envelope.max_accel_m_s2);
+    (out, out != *limits)
 }
 
 /// The paper's initial parameter guess φ₀ = [60, 0, 0, 30, 0.001] (Sec. III-B).
@@ -108,8 +149,76 @@ pub fn sim_config_for(sc: &Scenario) -> attendant_sim::SimConfig {
     cfg
 }
 
+/// The balance envelope of a scenario's robot with its chair at the arm posture `posture_rad`
+/// (`attendant_model::lean_force`, docs/pushing.md "Balance envelope"): the lean and lean-rate
+/// limits are the pushing controller's when there is one; driving alone, the balancer's lean
+/// limit and the lean rate the command's jerk limit asks for (`ψ̇ = J j / (m g l)`). The load is
+/// the scenario's chair: its mass, its Coulomb rolling resistance `c_rr m g` and its bearings'
+/// viscous coefficient; the turn centre is the rear axle at the pushing standoff.
+pub fn balance_envelope(
+    sc: &Scenario,
+    posture_rad: &[[f64; 7]; 2],
+) -> Result<attendant_model::lean_force::BalanceEnvelope, ScenarioError> {
+    use attendant_model::lean_force::{EnvelopeInput, LeanForceModel};
+    let above = sc.robot.above_ball_mass_properties_at_arms(posture_rad)?;
+    let plane = sc.robot.planar_params(&above, true);
+    let lever_m = sc
+        .wheelchair
+        .as_ref()
+        .map_or(1.0, |c| c.config().geometry.handle_height_m);
+    let model = LeanForceModel::new(&plane, lever_m);
+    let g = sc.robot.config.gravity_m_s2;
+    let (load_mass_kg, load_coulomb_n, load_viscous_n_s_per_m) = match &sc.wheelchair {
+        Some(c) => {
+            let m = c.config().mass.total_mass_kg;
+            let viscous = attendant_model::wheelchair::viscous_friction(
+                &c.parameters(),
+                c.config().geometry.rear_track_m,
+                attendant_model::wheelchair::WheelchairSpeed {
+                    forward_m_s: 1.0,
+                    yaw_rate_rad_s: 0.0,
+                },
+            )[0];
+            (
+                m,
+                c.config().friction.rolling_resistance_coeff * m * g,
+                viscous,
+            )
+        }
+        None => (0.0, 0.0, 0.0),
+    };
+    let (lean_limit_rad, lean_rate_limit_rad_s, turn_radius_m) = match &sc.pushing {
+        Some(p) if sc.wheelchair.is_some() => (
+            p.tuning.lean_limit_rad,
+            p.tuning.lean_rate_limit_rad_s,
+            p.standoff_axle_m,
+        ),
+        _ => {
+            let (_, per_accel) = model.lean_sensitivities();
+            (
+                sc.lowlevel.balance.lean_limit_rad,
+                per_accel * sc.file.command_limits.max_jerk_m_s3,
+                0.0,
+            )
+        }
+    };
+    Ok(model.envelope(&EnvelopeInput {
+        lean_limit_rad,
+        lean_rate_limit_rad_s,
+        ball_speed_limit_m_s: sc.lowlevel.balance.ball_speed_limit_m_s,
+        load_mass_kg,
+        load_coulomb_n,
+        load_viscous_n_s_per_m,
+        turn_radius_m,
+    }))
+}
+
 impl Runner {
     /// Sets up plant and controllers for a scenario ([`sim_config_for`] places the robot).
+    /// Command limits outside the robot's [`balance_envelope`] with this chair are lowered to
+    /// it ([`limit_to_envelope`]; [`RunSummary::envelope_limited`] says so and
+    /// [`Runner::command_limits`] gives what is applied): a robot commanded beyond it falls (a
+    /// 1 m/s limit toppled it within 2.5 s). A load the lean limit cannot move at all is refused.
     pub fn new(sc: &Scenario) -> Result<Self, ScenarioError> {
         let command_rate_hz = sc.pushing.as_ref().map_or(COMMAND_RATE_HZ, |p| p.rate_hz);
         let sim_cfg = sim_config_for(sc);
@@ -144,6 +253,23 @@ impl Runner {
         };
         for s in 0..2 {
             setpoint.ee[s].position_h_m = low.arms_mut()[s].ee_position_h_m(&body0, &posture[s]);
+        }
+        let envelope = balance_envelope(sc, &posture)?;
+        let turn_radius_m = match (&sc.pushing, &sc.wheelchair) {
+            (Some(p), Some(_)) => p.standoff_axle_m,
+            _ => 0.0,
+        };
+        let (command_limits, envelope_limited) =
+            limit_to_envelope(&sc.file.command_limits, &envelope, turn_radius_m);
+        if envelope.max_accel_m_s2 <= 0.0 || envelope.max_speed_m_s <= 0.0 {
+            return Err(ScenarioError::Invalid {
+                path: sc.path.clone(),
+                field: "wheelchair".into(),
+                reason: format!(
+                    "the robot cannot move this load within its lean limit (balance envelope \
+                     {envelope:?})"
+                ),
+            });
         }
         let steps = (sc.file.duration_s / sc.sim.dt_s).round() as u64;
         let mut identification = None;
@@ -217,12 +343,11 @@ impl Runner {
             ),
             None => None,
         };
-        let shaper =
-            CommandShaper::new(sc.file.command_limits).map_err(|e| ScenarioError::Invalid {
-                path: sc.path.clone(),
-                field: format!("command_limits.{}", e.field),
-                reason: e.reason,
-            })?;
+        let shaper = CommandShaper::new(command_limits).map_err(|e| ScenarioError::Invalid {
+            path: sc.path.clone(),
+            field: format!("command_limits.{}", e.field),
+            reason: e.reason,
+        })?;
         let st = *sim.state();
         let frame = sim.read().unwrap_or_default();
         Ok(Self {
@@ -234,7 +359,15 @@ impl Runner {
             setpoint,
             steps,
             step: 0,
-            summary: RunSummary::default(),
+            summary: RunSummary {
+                envelope_limited,
+                applied_max_speed_m_s: command_limits.max_speed_m_s,
+                applied_max_yaw_rate_rad_s: command_limits.max_yaw_rate_rad_s,
+                applied_max_accel_m_s2: command_limits.max_accel_m_s2,
+                ..Default::default()
+            },
+            command_limits,
+            envelope,
             frame,
             command: ActuatorCommand::ZERO,
             report: LowLevelReport::default(),
@@ -250,6 +383,16 @@ impl Runner {
             params,
             identification,
         })
+    }
+
+    /// The command limits applied (the scenario's, lowered to the balance envelope).
+    pub fn command_limits(&self) -> &attendant_control::command::CommandLimits {
+        &self.command_limits
+    }
+
+    /// The balance envelope of this robot with this chair.
+    pub fn envelope(&self) -> &attendant_model::lean_force::BalanceEnvelope {
+        &self.envelope
     }
 
     /// The simulator.
@@ -336,9 +479,13 @@ impl Runner {
         self.step
     }
 
-    /// One simulation step; false once the scenario is over.
+    /// One simulation step; false once the scenario is over or the robot has fallen. After a
+    /// fall the balancer has switched its torques off and nothing the controllers do changes the
+    /// outcome; integrating the toppling tree on would only run its state away (a lean of 1e12°
+    /// was seen with the run left going), so the run stops there with
+    /// [`RunSummary::fell_at_s`] set.
     pub fn step(&mut self) -> bool {
-        if self.step >= self.steps {
+        if self.step >= self.steps || self.summary.fallen {
             return false;
         }
         let Ok(frame) = self.sim.read();
@@ -449,7 +596,12 @@ impl Runner {
         if margin < NEAR_JOINT_STOP_RAD {
             s.near_joint_stop_s += dt;
         }
-        s.fallen = self.low.balancer().fallen();
+        let state_finite = st.q.iter().chain(st.v.iter()).all(|x| x.is_finite());
+        let fall_lean_rad = self.low.config().balance.fall_lean_rad;
+        if !s.fallen && (self.low.balancer().fallen() || lean > fall_lean_rad || !state_finite) {
+            s.fallen = true;
+            s.fell_at_s = Some(st.time_s);
+        }
     }
 
     /// Runs to the end, calling `progress(fraction)` every simulated 0.1 s.

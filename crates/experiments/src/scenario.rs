@@ -382,6 +382,15 @@ impl Scenario {
                         && mass.total_mass_kg <= 250.0
                         && mass.yaw_inertia_com_kg_m2 > 0.0
                 }
+                Disturbance::FloorChange {
+                    at_s,
+                    rolling_resistance_scale,
+                } => {
+                    at_s >= 0.0
+                        && at_s.is_finite()
+                        && rolling_resistance_scale > 0.0
+                        && rolling_resistance_scale <= 10.0
+                }
             };
             if !ok {
                 return Err(invalid(

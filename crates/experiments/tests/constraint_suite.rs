@@ -15,7 +15,7 @@ use std::path::Path;
 
 use attendant_experiments::paper::Variant;
 use attendant_experiments::scenario::Scenario;
-use attendant_experiments::suite::{Tolerances, draw, run};
+use attendant_experiments::suite::{self, Draws, SeedRange, SuiteOptions, Tolerances, draw, run};
 
 #[test]
 fn random_pushing_runs_stay_within_their_limits() {
@@ -165,29 +165,21 @@ fn run_seeds(
     perturb: bool,
     threads: usize,
 ) -> Vec<(u64, attendant_experiments::suite::CaseResult)> {
-    let one = |seed: u64| {
-        let case = draw(template, v, seed, perturb).expect("case");
-        (seed, run(&case, Tolerances::default()).expect("run"))
+    let options = SuiteOptions {
+        draws: Draws::Narrow,
+        perturb,
+        threads,
+        tolerances: Tolerances::default(),
     };
-    let mut out: Vec<_> = std::thread::scope(|sc| {
-        let one = &one;
-        let handles: Vec<_> = (0..threads as u64)
-            .map(|k| {
-                sc.spawn(move || {
-                    (1..=runs)
-                        .filter(|s| s % threads as u64 == k)
-                        .map(one)
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("worker"))
-            .collect()
-    });
-    out.sort_by_key(|r| r.0);
-    out
+    let seeds = SeedRange {
+        first: 1,
+        last: runs,
+    };
+    suite::run_seeds(template, v, seeds, &options, &|| ())
+        .expect("suite")
+        .into_iter()
+        .map(|(case, r)| (case.seed, r))
+        .collect()
 }
 
 /// What broke: the 1000-seed suite's falls (2026-12-13: baseline 15 of 1000, constrained 1, MPC

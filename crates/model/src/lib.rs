@@ -8,6 +8,7 @@
 
 pub mod ballbot;
 pub mod error;
+pub mod lean_force;
 pub mod multibody;
 pub mod robot;
 pub mod validate;

@@ -77,7 +77,19 @@ pub enum Disturbance {
         /// The new mass properties.
         mass: WheelchairMass,
     },
+    /// The floor under the wheelchair changes (from a hard floor onto carpet or back): from
+    /// `at_s` on, the chair's Coulomb rolling-resistance coefficient is the one it had then
+    /// times `rolling_resistance_scale`, clamped to what the wheelchair model accepts (0.2).
+    FloorChange {
+        /// When, s.
+        at_s: f64,
+        /// Factor on the rolling-resistance coefficient (> 0).
+        rolling_resistance_scale: f64,
+    },
 }
+
+/// The largest rolling-resistance coefficient the wheelchair model accepts.
+const MAX_ROLLING_RESISTANCE_COEFF: f64 = 0.2;
 
 /// A sensor fault.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -352,6 +364,22 @@ impl Simulator {
                         if let Some(c) = self.plant.chair() {
                             let mut cfg = c.config().clone();
                             cfg.mass = mass;
+                            if let Ok(m) = WheelchairModel::new(cfg, c.gravity_m_s2()) {
+                                self.plant.set_chair(m);
+                            }
+                        }
+                    }
+                }
+                Disturbance::FloorChange {
+                    at_s,
+                    rolling_resistance_scale,
+                } => {
+                    if t >= at_s && !self.applied_load_changes[k] {
+                        self.applied_load_changes[k] = true;
+                        if let Some(c) = self.plant.chair() {
+                            let mut cfg = c.config().clone();
+                            let r = &mut cfg.friction.rolling_resistance_coeff;
+                            *r = (*r * rolling_resistance_scale).min(MAX_ROLLING_RESISTANCE_COEFF);
                             if let Ok(m) = WheelchairModel::new(cfg, c.gravity_m_s2()) {
                                 self.plant.set_chair(m);
                             }

@@ -93,7 +93,8 @@ enum Command {
         /// regression tests' seeds refer to).
         #[arg(long, value_enum, default_value = "wide")]
         draws: DrawsArg,
-        /// Only these formulations (comma-separated: baseline, constrained, mpc).
+        /// Only these formulations (comma-separated: paper, baseline, constrained, mpc; default
+        /// every one but `paper`, the paper's law without additions).
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
         /// Output directory (suite.json, table.txt).
@@ -348,13 +349,14 @@ fn suite(
     let template_path = root.join(suite::TEMPLATE);
     let template = attendant_experiments::Scenario::load(&template_path)
         .with_context(|| format!("loading the suite's template {}", template_path.display()))?;
-    let variants: Vec<Variant> = Variant::ALL
+    let variants: Vec<Variant> = Variant::WITH_PAPER
         .into_iter()
+        .filter(|v| !only.is_empty() || *v != Variant::PAPER)
         .filter(|v| only.is_empty() || only.iter().any(|n| n.trim() == v.name()))
         .collect();
     anyhow::ensure!(
         !variants.is_empty(),
-        "--only {only:?} names no formulation (baseline, constrained, mpc)"
+        "--only {only:?} names no formulation (paper, baseline, constrained, mpc)"
     );
     let threads = threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)

@@ -25,7 +25,14 @@ use crate::steering::{Steering, SteeringConfig, SteeringOutput, ee_targets_t_m};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FormulationKind {
-    /// The paper's unconstrained quasi-static least squares (Eq. 20).
+    /// The paper's law with only its errata corrected and nothing added: the steady-state
+    /// demand (Eq. 16, no acceleration term), the unconstrained least squares (Eq. 20) and the
+    /// steering law (Eq. 21–22); every addition of this controller must be off in its config
+    /// ([`PushingControllerConfig::validate`] refuses one that is on). The row that shows what
+    /// the additions buy.
+    Paper,
+    /// The paper's unconstrained quasi-static least squares (Eq. 20) with this controller's
+    /// additions (velocity feedback, governors, feed-forwards; docs/pushing.md).
     Baseline,
     /// Lean, lean-rate, acceleration, arm-force and workspace constraints, acceleration term.
     Constrained,
@@ -36,7 +43,8 @@ pub enum FormulationKind {
 
 impl FormulationKind {
     /// Every formulation, in the order benchmarks and the suite report them.
-    pub const ALL: [FormulationKind; 3] = [
+    pub const ALL: [FormulationKind; 4] = [
+        FormulationKind::Paper,
         FormulationKind::Baseline,
         FormulationKind::Constrained,
         FormulationKind::Mpc,
@@ -45,6 +53,7 @@ impl FormulationKind {
     /// Short name (as in the config files).
     pub fn name(self) -> &'static str {
         match self {
+            FormulationKind::Paper => "paper",
             FormulationKind::Baseline => "baseline",
             FormulationKind::Constrained => "constrained",
             FormulationKind::Mpc => "mpc",
@@ -54,7 +63,8 @@ impl FormulationKind {
     /// Whether `solver` solves this formulation exactly (the closed form ignores inequality
     /// rows, so it is exact only for the unconstrained baseline).
     pub fn solved_exactly_by(self, solver: SolverKind) -> bool {
-        solver != SolverKind::ClosedForm || self == FormulationKind::Baseline
+        solver != SolverKind::ClosedForm
+            || matches!(self, FormulationKind::Paper | FormulationKind::Baseline)
     }
 }
 
@@ -180,8 +190,9 @@ pub struct PushingControllerConfig {
     /// lean can push) otherwise lets the command run away from it, and the velocity feedback, its integral and the balancer's
     /// command-referenced velocity term wind up together; in the constraint suite that toppled
     /// the robot with 93–148 kg payloads (docs/constraint-suite.md). Typical 0.1–0.3 m/s,
-    /// 0.15–0.4 rad/s; a large value (e.g. 10) turns it off.
-    pub command_lead_limit: [f64; 2],
+    /// 0.15–0.4 rad/s. Absent: no governor.
+    #[serde(default)]
+    pub command_lead_limit: Option<[f64; 2]>,
     /// The balancer's forward ball-velocity reference is the tracked chair's speed plus the
     /// command's lead over it clamped to ± `p / m` (m the chair mass the controller uses), N·s:
     /// the chair momentum by which the robot may lead it; within the lead the reference is the
@@ -189,10 +200,10 @@ pub struct PushingControllerConfig {
     /// non-minimum-phase swing against it — let the balancer's velocity term lean the robot
     /// beyond the pushing lean, into the arms (150–163 N per arm pulling a 160 kg chair; 80 N
     /// limit). Shipped 9 (0.11 m/s for the 79 kg chair, the command for chairs under 45 kg);
-    /// 6 slowed the identified runs' occupied step; typical 5–15. Default 1e6 (the command).
+    /// 6 slowed the identified runs' occupied step; typical 5–15. Absent: the command.
     /// docs/pushing.md.
-    #[serde(default = "default_ball_velocity_lead")]
-    pub ball_velocity_lead_n_s: f64,
+    #[serde(default)]
+    pub ball_velocity_lead_n_s: Option<f64>,
     /// Time constant with which the robot's heading reference turns to face the chair's
     /// rear-axle midpoint, s; 0 = at once (each tick the reference jumps to the measured
     /// bearing, the balancer's yaw loop doing the smoothing). With τ > 0 the reference advances
@@ -351,13 +362,17 @@ impl PushingControllerConfig {
                 self.anti_windup_shortfall[k],
             )?;
         }
-        for k in 0..2 {
-            positive(
-                &format!("command_lead_limit[{k}]"),
-                self.command_lead_limit[k],
-            )?;
+        if let Some(lead) = self.command_lead_limit {
+            for (k, l) in lead.iter().enumerate() {
+                positive(&format!("command_lead_limit[{k}]"), *l)?;
+            }
         }
-        non_negative("ball_velocity_lead_n_s", self.ball_velocity_lead_n_s)?;
+        if let Some(p) = self.ball_velocity_lead_n_s {
+            non_negative("ball_velocity_lead_n_s", p)?;
+        }
+        if self.formulation == FormulationKind::Paper {
+            self.validate_paper()?;
+        }
         positive("tracker_timeout_s", self.tracker_timeout_s)?;
         positive("fallback_lean_decay_rad_s", self.fallback_lean_decay_rad_s)?;
         self.osqp
@@ -385,6 +400,79 @@ impl PushingControllerConfig {
     }
 }
 
+impl PushingControllerConfig {
+    /// The `paper` formulation has no additions: every one must be off (named in the error).
+    fn validate_paper(&self) -> Result<(), FieldError> {
+        let on = |field: &str, what: &str| {
+            Err(FieldError::new(
+                field,
+                format!(
+                    "formulation = \"paper\" is the paper's law without additions: {what} \
+                     must be off"
+                ),
+            ))
+        };
+        if self.velocity_feedback_per_s != [0.0; 2] {
+            return on("velocity_feedback_per_s", "velocity feedback ([0, 0])");
+        }
+        if self.velocity_integral_per_s2 != [0.0; 2] {
+            return on("velocity_integral_per_s2", "the velocity integral ([0, 0])");
+        }
+        if self.targets_lean_with_body {
+            return on(
+                "targets_lean_with_body",
+                "carrying the targets with the lean",
+            );
+        }
+        if self.hand_force_feedforward != 0.0 {
+            return on(
+                "hand_force_feedforward",
+                "the hands' force feed-forward (0)",
+            );
+        }
+        if self.orbit_feedforward_below_m_s != 0.0 {
+            return on("orbit_feedforward_below_m_s", "the orbit feed-forward (0)");
+        }
+        if self.yaw_integral_per_regime || self.yaw_integral_turn_rate_rad_s != 0.0 {
+            return on("yaw_integral_per_regime", "the split yaw integral");
+        }
+        if self.command_lead_limit.is_some() {
+            return on("command_lead_limit", "the command governor (absent)");
+        }
+        if self.ball_velocity_lead_n_s.is_some() {
+            return on(
+                "ball_velocity_lead_n_s",
+                "the velocity-reference lead (absent)",
+            );
+        }
+        if self.heading_bearing_time_constant_s != 0.0 {
+            return on(
+                "heading_bearing_time_constant_s",
+                "the heading reference's filter (0)",
+            );
+        }
+        if self.relative_heading_band_rad != 0.0 {
+            return on("relative_heading_band_rad", "the heading guard (0)");
+        }
+        if self.heading_lead_limit_rad != 0.0 {
+            return on("heading_lead_limit_rad", "the heading lead limit (0)");
+        }
+        if self.veer_slowdown_rad != [0.0; 2] {
+            return on("veer_slowdown_rad", "the veer governor ([0, 0])");
+        }
+        if self.steering.lead_limit_deg.is_some() {
+            return on("steering.lead_limit_deg", "β's lead limit (absent)");
+        }
+        if self.steering.hold_below_m_s != 0.0 {
+            return on("steering.hold_below_m_s", "holding β at low speed (0)");
+        }
+        if self.mpc.is_some() {
+            return on("mpc", "the [mpc] section");
+        }
+        Ok(())
+    }
+}
+
 fn default_guard_bearing_limit() -> f64 {
     0.1
 }
@@ -395,10 +483,6 @@ fn default_veer_rate() -> f64 {
 
 fn default_heading_bearing_band() -> f64 {
     3f64.to_radians()
-}
-
-fn default_ball_velocity_lead() -> f64 {
-    1e6
 }
 
 /// Low-level arm impedance settings a formulation is tuned with: each field set replaces the
@@ -726,7 +810,9 @@ impl PushingController {
             other => ControlError::Config(FieldError::new("problem", other.to_string())),
         };
         let formulation: Box<dyn PushingFormulation + Send> = match cfg.formulation {
-            FormulationKind::Baseline => Box::new(Baseline::new(problem).map_err(map)?),
+            FormulationKind::Paper | FormulationKind::Baseline => {
+                Box::new(Baseline::new(problem).map_err(map)?)
+            }
             FormulationKind::Constrained => Box::new(Constrained::new(problem).map_err(map)?),
             FormulationKind::Mpc => {
                 let section = cfg
@@ -869,7 +955,10 @@ impl PushingController {
             ]
             .iter()
             .all(|v| v.is_finite());
-        let mut cmd = lead_limited(&input.command, &chair, self.cfg.command_lead_limit);
+        let mut cmd = match self.cfg.command_lead_limit {
+            Some(lead) => lead_limited(&input.command, &chair, lead),
+            None => input.command,
+        };
         let g = self.geometry;
         let relative = input
             .hands_t_m
@@ -944,10 +1033,15 @@ impl PushingController {
                 integral_term[j] = ki[j] * (f * self.yaw_integral_in_place + (1.0 - f) * at_speed);
             }
         }
-        let accel_des = [
-            cmd.accel_m_s2 + k[0] * err[0] + integral_term[0],
-            cmd.yaw_accel_rad_s2 + k[1] * err[1] + integral_term[1],
-        ];
+        // the paper's demand is the steady state of Eq. 16: no acceleration term
+        let accel_des = if self.cfg.formulation == FormulationKind::Paper {
+            [0.0; 2]
+        } else {
+            [
+                cmd.accel_m_s2 + k[0] * err[0] + integral_term[0],
+                cmd.yaw_accel_rad_s2 + k[1] * err[1] + integral_term[1],
+            ]
+        };
         let mut pin = PushingInput {
             params: self.params,
             rear_track_m: g.rear_track_m,
@@ -1146,7 +1240,10 @@ impl PushingController {
     /// The balancer's forward ball-velocity reference: the command while it leads the chair by
     /// at most `ball_velocity_lead_n_s / m̂`, else the chair's speed plus that lead, m/s.
     fn forward_velocity_reference_m_s(&self, cmd: &ShapedCommand, chair_m_s: f64) -> f64 {
-        let lead = self.cfg.ball_velocity_lead_n_s / self.params.mass_kg;
+        let Some(p) = self.cfg.ball_velocity_lead_n_s else {
+            return cmd.v_m_s;
+        };
+        let lead = p / self.params.mass_kg;
         let ahead = cmd.v_m_s - chair_m_s;
         if ahead.abs() <= lead {
             cmd.v_m_s

@@ -26,6 +26,13 @@ fn robot() -> RobotPushParams {
 }
 
 /// The shipped config of a formulation, with `solver`, or the controller's error.
+/// The formulations with this controller's additions (`paper` has none: its own tests below).
+const WITH_ADDITIONS: [FormulationKind; 3] = [
+    FormulationKind::Baseline,
+    FormulationKind::Constrained,
+    FormulationKind::Mpc,
+];
+
 fn try_controller(
     formulation: FormulationKind,
     solver: SolverKind,
@@ -353,7 +360,7 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
     let e = orbit.validate().expect_err("negative fade speed");
     assert!(e.to_string().contains("orbit_feedforward_below_m_s"), "{e}");
     let mut lead = good;
-    lead.ball_velocity_lead_n_s = f64::NAN;
+    lead.ball_velocity_lead_n_s = Some(f64::NAN);
     let e = lead.validate().expect_err("NaN momentum lead");
     assert!(e.to_string().contains("ball_velocity_lead_n_s"), "{e}");
     // a config without the keys loads with the feed-forward off and the command as the
@@ -368,7 +375,7 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
         .join("\n");
     let old: PushingControllerConfig = toml::from_str(&old).expect("parse without the key");
     assert_eq!(old.orbit_feedforward_below_m_s, 0.0);
-    assert_eq!(old.ball_velocity_lead_n_s, 1e6);
+    assert_eq!(old.ball_velocity_lead_n_s, None);
     // an unknown key is refused
     let typo = text.replace("horizon_steps", "horizon_stepz");
     assert!(toml::from_str::<PushingControllerConfig>(&typo).is_err());
@@ -382,7 +389,7 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
 /// since the eighteenth session: docs/mpc.md).
 #[test]
 fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         assert_eq!(c.config().orbit_feedforward_below_m_s, 0.1, "{f:?}");
         let mut cfg = *c.config();
@@ -583,9 +590,9 @@ fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
 /// 150–160 N (docs/constraint-suite.md).
 #[test]
 fn the_balancers_velocity_reference_leads_the_chair_by_at_most_a_momentum() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        let p = c.config().ball_velocity_lead_n_s;
+        let p = c.config().ball_velocity_lead_n_s.expect("shipped on");
         assert_eq!(p, 9.0, "{f:?}: shipped value");
         let mut cfg = *c.config();
         let m = chair.parameters().mass_kg;
@@ -623,7 +630,7 @@ fn the_balancers_velocity_reference_leads_the_chair_by_at_most_a_momentum() {
             }
         }
         // the key absent: the command
-        cfg.ball_velocity_lead_n_s = 1e6;
+        cfg.ball_velocity_lead_n_s = None;
         let mut c =
             PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
                 .expect("controller");
@@ -698,7 +705,7 @@ fn a_stuck_chair_under_a_runaway_command_is_pushed_as_if_the_command_led_by_the_
     ] {
         let (mut a, chair) = controller(f, s);
         let (mut b, _) = controller(f, s);
-        let lead = a.config().command_lead_limit;
+        let lead = a.config().command_lead_limit.expect("shipped on");
         for k in 0..20 {
             let t = 0.01 * k as f64;
             let mut ia = input(t, 0.0, &chair);
@@ -725,7 +732,7 @@ fn a_stuck_chair_under_a_runaway_command_is_pushed_as_if_the_command_led_by_the_
     let mut cfg = *controller(FormulationKind::Constrained, SolverKind::Clarabel)
         .0
         .config();
-    cfg.command_lead_limit = [0.0, 0.2];
+    cfg.command_lead_limit = Some([0.0, 0.2]);
     let e = cfg.validate().expect_err("zero lead");
     assert!(e.to_string().contains("command_lead_limit"), "{e}");
 }
@@ -786,7 +793,7 @@ fn the_hand_targets_move_with_the_commanded_lean() {
     let chair_cfg =
         WheelchairConfig::load(&root().join("config/wheelchair/occupied.toml")).expect("chair");
     let z = chair_cfg.geometry.handle_height_m - robot().ball_radius_m;
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let mut on = *c.config();
         on.targets_lean_with_body = true;
@@ -834,7 +841,7 @@ fn the_hands_carry_the_planned_force_as_a_feed_forward() {
     let r = robot();
     let z = chair_cfg.geometry.handle_height_m - r.ball_radius_m;
     let k = r.mass_kg * r.gravity_m_s2 * r.com_distance_m / (2.0 * z);
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let mut on = *c.config();
         on.hand_force_feedforward = 1.0;
@@ -979,7 +986,7 @@ fn beta_is_held_below_the_hold_speed_and_steers_above_it() {
 /// quasi-static ones (docs/pushing.md).
 #[test]
 fn the_heading_reference_filters_the_bearing_within_its_band() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         assert_eq!(c.config().heading_bearing_time_constant_s, 1.0, "{f:?}");
         let band_deg = if f == FormulationKind::Mpc { 3.0 } else { 1.0 };
@@ -1090,7 +1097,7 @@ fn hands_turned(a: f64, handle_offset_m: f64) -> Option<[[f64; 3]; 2]> {
 /// the ball, displaced by the lateral lean, held the bearing off the axis.)
 #[test]
 fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let band = c.config().relative_heading_band_rad;
         assert_eq!(band, 0.2, "{f:?}: shipped band");
@@ -1206,7 +1213,7 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
     assert_eq!(heading_guard(-0.1, 0.25, 0.0, 0.2, off), 0.0);
     // through the controller, every formulation: the shipped guard holds a chair at ±0.7 rad
     // and, with the steering off, passes a chair 0.15 rad behind
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
         assert!(
@@ -1236,7 +1243,7 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
 /// turns left to face the axle (widening the gap), the guarded one holds.
 #[test]
 fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let run = |band: f64| {
             let mut cfg = *c.config();
@@ -1263,7 +1270,7 @@ fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair()
 /// it widens the gap, so the guard keeps the part within the limit and passes the rest.
 #[test]
 fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
         assert_eq!(cfg.guard_bearing_limit_rad, 0.1, "{f:?}: default");
@@ -1297,7 +1304,7 @@ fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
 #[test]
 fn the_heading_reference_is_held_within_its_lead_of_the_body_yaw() {
     use std::f64::consts::TAU;
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
         assert_eq!(cfg.heading_lead_limit_rad, 0.1, "{f:?}: shipped");
@@ -1359,7 +1366,7 @@ fn the_heading_reference_is_held_within_its_lead_of_the_body_yaw() {
 /// its effect (a chair at the commanded speed is braked once s has fallen).
 #[test]
 fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
-    for f in FormulationKind::ALL {
+    for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
         let [b0, b1] = cfg.veer_slowdown_rad;
@@ -1434,5 +1441,95 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
             }
         }
         assert!((s - 1.0).abs() < 1e-12, "{f:?}: recovered to {s}");
+    }
+}
+
+/// The `paper` formulation is the paper's law with its errata and nothing added: its demand is
+/// the steady state of Eq. 16 (no acceleration term, no feedback), whatever the command's
+/// acceleration or the chair's speed error, and its lean is Eq. 20's least squares of it.
+#[test]
+fn the_paper_formulation_demands_the_steady_state_of_eq_16_only() {
+    use attendant_model::wheelchair::{WheelchairSpeed, coriolis, viscous_friction};
+    let (mut c, chair) = controller(FormulationKind::Paper, SolverKind::ClosedForm);
+    let g = chair.config().geometry;
+    let p = chair.parameters();
+    for (v_chair, accel) in [(0.0, 0.2), (0.25, -0.35), (0.3, 0.0)] {
+        let mut i = input(0.0, v_chair, &chair);
+        i.command.accel_m_s2 = accel;
+        let out = c.step(&i, 0.01);
+        // independent: C_w(q̇_d) q̇_d + N_w(q̇_d) from the wheelchair model itself
+        let speed = WheelchairSpeed {
+            forward_m_s: i.command.v_m_s,
+            yaw_rate_rad_s: i.command.omega_rad_s,
+        };
+        let f = coriolis(&p, speed) + viscous_friction(&p, g.rear_track_m, speed);
+        for k in 0..2 {
+            assert!(
+                (out.demand[k] - f[k]).abs() < 1e-9 * (1.0 + f[k].abs()),
+                "chair {v_chair} m/s, accel {accel}: demand {:?}, Eq. 16 {:?}",
+                out.demand,
+                f
+            );
+        }
+    }
+    // the baseline on the same input adds the acceleration and the feedback
+    let (mut b, _) = controller(FormulationKind::Baseline, SolverKind::ClosedForm);
+    let i = input(0.0, 0.0, &chair);
+    let (op, ob) = (c.step(&i, 0.01), b.step(&i, 0.01));
+    assert!(ob.demand[0] > op.demand[0] + 1.0, "{ob:?} vs {op:?}");
+}
+
+/// Every addition turned on in the paper's config is refused, the error naming it.
+#[test]
+fn the_paper_formulation_refuses_every_addition() {
+    let (c, _) = controller(FormulationKind::Paper, SolverKind::ClosedForm);
+    let good = *c.config();
+    good.validate().expect("shipped paper config");
+    let cases: [(&str, fn(&mut PushingControllerConfig)); 14] = [
+        ("velocity_feedback_per_s", |c| {
+            c.velocity_feedback_per_s = [1.0, 0.0]
+        }),
+        ("velocity_integral_per_s2", |c| {
+            c.velocity_integral_per_s2 = [0.0, 0.5]
+        }),
+        ("targets_lean_with_body", |c| {
+            c.targets_lean_with_body = true
+        }),
+        ("hand_force_feedforward", |c| c.hand_force_feedforward = 0.5),
+        ("orbit_feedforward_below_m_s", |c| {
+            c.orbit_feedforward_below_m_s = 0.1
+        }),
+        ("yaw_integral_per_regime", |c| {
+            c.yaw_integral_per_regime = true
+        }),
+        ("command_lead_limit", |c| {
+            c.command_lead_limit = Some([0.2, 0.3])
+        }),
+        ("ball_velocity_lead_n_s", |c| {
+            c.ball_velocity_lead_n_s = Some(9.0)
+        }),
+        ("heading_bearing_time_constant_s", |c| {
+            c.heading_bearing_time_constant_s = 1.0
+        }),
+        ("relative_heading_band_rad", |c| {
+            c.relative_heading_band_rad = 0.2
+        }),
+        ("heading_lead_limit_rad", |c| c.heading_lead_limit_rad = 0.1),
+        ("veer_slowdown_rad", |c| c.veer_slowdown_rad = [0.1, 0.3]),
+        ("steering.lead_limit_deg", |c| {
+            c.steering.lead_limit_deg = Some(1.0)
+        }),
+        ("steering.hold_below_m_s", |c| {
+            c.steering.hold_below_m_s = 0.1
+        }),
+    ];
+    for (field, turn_on) in cases {
+        let mut cfg = good;
+        turn_on(&mut cfg);
+        let e = cfg.validate().expect_err(field);
+        assert!(
+            e.to_string().contains(field) && e.to_string().contains("without additions"),
+            "{field}: {e}"
+        );
     }
 }

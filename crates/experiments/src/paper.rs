@@ -92,7 +92,23 @@ impl Variant {
         },
     ];
 
-    /// `baseline` / `constrained` / `mpc`.
+    /// The paper's law with its errata and nothing added, by its closed form: the row that
+    /// shows what the additions buy (not in [`Variant::ALL`], whose formulations the suite holds
+    /// to every limit).
+    pub const PAPER: Variant = Variant {
+        formulation: FormulationKind::Paper,
+        solver: SolverKind::ClosedForm,
+    };
+
+    /// The paper's row and every formulation, in table order.
+    pub const WITH_PAPER: [Variant; 4] = [
+        Variant::PAPER,
+        Variant::ALL[0],
+        Variant::ALL[1],
+        Variant::ALL[2],
+    ];
+
+    /// `paper` / `baseline` / `constrained` / `mpc`.
     pub fn name(&self) -> &'static str {
         self.formulation.name()
     }
@@ -310,7 +326,7 @@ pub fn run_all(
     let template = Scenario::load(&root.join("config/scenarios/push_step_occupied.toml"))?;
     let mut rows = Vec::new();
     let mut series = Vec::new();
-    for v in Variant::ALL {
+    for v in Variant::WITH_PAPER {
         for (chair, paper_lin, paper_ang, omega, mass, paper_conv, paper_err) in [
             ("empty", 1.6, 1.7, 0.15, 11.8, 13.4, 1.1),
             ("occupied", 1.1, 1.8, 0.18, 79.4, 10.2, 3.2),

@@ -100,7 +100,7 @@ fn the_robot_never_falls_in_the_papers_experiments() {
     let (rows, series) =
         attendant_experiments::paper::run_all(&root, ParameterSource::Truth, None, |_| {})
             .expect("experiments");
-    assert_eq!(series.len(), 4 * Variant::ALL.len());
+    assert_eq!(series.len(), 4 * Variant::WITH_PAPER.len());
     for r in rows.iter().filter(|r| r.figure == "fell") {
         assert_eq!(
             r.ours,
@@ -110,8 +110,12 @@ fn the_robot_never_falls_in_the_papers_experiments() {
             r.formulation
         );
     }
-    // the top-speed rows reach the paper's 0.45 m/s within 5 %
-    for r in rows.iter().filter(|r| r.figure == "mean speed") {
+    // the top-speed rows reach the paper's 0.45 m/s within 5 % (the formulations with additions;
+    // the paper's law alone, which has no velocity feedback, is a row to compare against)
+    for r in rows
+        .iter()
+        .filter(|r| r.figure == "mean speed" && r.formulation != "paper")
+    {
         let v = r.ours.expect("value");
         assert!((v - 0.45).abs() < 0.0225, "{}: {v}", r.formulation);
     }
@@ -125,7 +129,10 @@ fn the_robot_never_falls_in_the_papers_experiments() {
     // (`steering.lead_limit_deg`, eighth session) the turn at speed runs at 0.325 (the bound
     // below 0.025 → 0.03) while the occupied yaw step's overshoot fell from 55 to 11 % (its
     // bound 65 → 20 %) and Fig. 5's x mismatch from 3.9 to 1.9 cm
-    for r in rows.iter().filter(|r| r.formulation != "mpc") {
+    for r in rows
+        .iter()
+        .filter(|r| r.formulation == "baseline" || r.formulation == "constrained")
+    {
         let v = r.ours;
         if r.experiment.starts_with("34.6 kg: turning in place") && r.figure == "mean yaw rate" {
             let w = v.expect("value");

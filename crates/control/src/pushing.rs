@@ -276,6 +276,12 @@ pub struct PushingControllerConfig {
     /// How fast the veer scale `s` moves, 1/s (1: from full command to a stop in 1 s).
     #[serde(default = "default_veer_rate")]
     pub veer_slowdown_rate_per_s: f64,
+    /// Holds the chair's heading while the command asks for no turn: the command gains
+    /// `clamp(K e, ±ω_max)` for the error e between the heading held and the chair's measured
+    /// one ([`HeadingHold`]). Without it only the yaw *rate* is tracked, and a shove that turns
+    /// the chair leaves it turned. Absent: off.
+    #[serde(default)]
+    pub heading_hold: Option<HeadingHold>,
     /// The arms' impedance settings this formulation is tuned with (each set field replaces
     /// the low-level configuration's for runs of this formulation); empty: the low-level
     /// configuration as it is.
@@ -294,6 +300,39 @@ pub struct PushingControllerConfig {
     /// The predictive formulation (required with `formulation = "mpc"`).
     #[serde(default)]
     pub mpc: Option<MpcSection>,
+}
+
+/// `[heading_hold]`: the chair's heading held to the integral of the commanded yaw rate.
+///
+/// A sideways shove on the robot drags the handles sideways, and the chair, which cannot slide
+/// at its axle, yaws about it by the shift over the handle offset (0.1 m at d = 0.12 m is
+/// 0.8 rad); a yaw-rate loop sees only the rate while it happens and leaves the heading where
+/// the shove put it. The hold closes the heading while the command asks for no turn (its yaw
+/// rate and goal zero): the reference θ_ref is the heading at the end of the last commanded turn,
+/// and the command gains `clamp(K wrap(θ_ref − θ), ±ω_max)`. During a commanded turn θ_ref
+/// follows the chair: the turn's rate is what the command asks, and making up its lag once the
+/// stick is released would keep the chair turning after the operator stopped it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadingHold {
+    /// K: the heading error's return rate, 1/s (1/K its time constant; typical 0.5–2).
+    pub gain_per_s: f64,
+    /// ω_max: the largest yaw rate the correction adds to the command, rad/s (passenger
+    /// comfort and the arms' reach; typical 0.1–0.3).
+    pub max_rate_rad_s: f64,
+    /// Largest heading error held, rad: beyond it the reference is drawn along with the chair,
+    /// so a turn the chair could not make (stuck, or turned by hand further than this) is not
+    /// made up later. Typical 0.5–1.5.
+    pub max_error_rad: f64,
+}
+
+impl HeadingHold {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        positive("heading_hold.gain_per_s", self.gain_per_s)?;
+        positive("heading_hold.max_rate_rad_s", self.max_rate_rad_s)?;
+        positive("heading_hold.max_error_rad", self.max_error_rad)
+    }
 }
 
 /// `[mpc]`: the predictive formulation and how the controller feeds it.
@@ -369,6 +408,9 @@ impl PushingControllerConfig {
         }
         if let Some(p) = self.ball_velocity_lead_n_s {
             non_negative("ball_velocity_lead_n_s", p)?;
+        }
+        if let Some(h) = &self.heading_hold {
+            h.validate()?;
         }
         if self.formulation == FormulationKind::Paper {
             self.validate_paper()?;
@@ -465,6 +507,9 @@ impl PushingControllerConfig {
         }
         if self.steering.hold_below_m_s != 0.0 {
             return on("steering.hold_below_m_s", "holding β at low speed (0)");
+        }
+        if self.heading_hold.is_some() {
+            return on("heading_hold", "the heading hold (absent)");
         }
         if self.mpc.is_some() {
             return on("mpc", "the [mpc] section");
@@ -713,6 +758,9 @@ pub struct PushingControllerOutput {
     /// The veer governor's scale on the forward command (`veer_slowdown_rad`): 1 = the
     /// command as shaped, 0 = stopped because the chair veered.
     pub forward_scale: f64,
+    /// The yaw rate the heading hold added to the command ([`HeadingHold`]), rad/s.
+    #[serde(default)]
+    pub heading_correction_rad_s: f64,
 }
 
 enum Solver {
@@ -740,6 +788,9 @@ pub struct PushingController {
     yaw_integral_turn: f64,
     /// The veer governor's scale on the forward command (`veer_slowdown_rad`), 0 … 1.
     veer_scale: f64,
+    /// The heading hold's reference θ_ref in {I}, rad (None until a fresh chair sample, and
+    /// again after the tracker went stale).
+    heading_ref_rad: Option<f64>,
     out: PushingControllerOutput,
     lean_observer: Option<LeanObserver>,
 }
@@ -896,6 +947,7 @@ impl PushingController {
             yaw_integral_in_place: 0.0,
             yaw_integral_turn: 0.0,
             veer_scale: 1.0,
+            heading_ref_rad: None,
             out: PushingControllerOutput::default(),
             lean_observer,
         })
@@ -969,6 +1021,7 @@ impl PushingController {
             && cmd.accel_m_s2.is_finite()
             && cmd.yaw_accel_rad_s2.is_finite();
         if !fresh || !cmd_ok {
+            self.heading_ref_rad = None;
             self.decay(dt);
             let mut out = self.out;
             out.status = PushingStatus::TrackerStale;
@@ -978,6 +1031,15 @@ impl PushingController {
             self.out = out;
             return out;
         }
+        let heading_correction_rad_s = match self.cfg.heading_hold {
+            Some(h) => {
+                let turning = cmd.omega_rad_s != 0.0 || cmd.goal_omega_rad_s != 0.0;
+                self.heading_correction(&h, turning, chair.heading_rad)
+            }
+            None => 0.0,
+        };
+        cmd.omega_rad_s += heading_correction_rad_s;
+        cmd.goal_omega_rad_s += heading_correction_rad_s;
         let k = self.cfg.velocity_feedback_per_s;
         let ki = self.cfg.velocity_integral_per_s2;
         let err = [
@@ -1233,8 +1295,25 @@ impl PushingController {
             chair_relative: relative,
             status,
             forward_scale: self.veer_scale,
+            heading_correction_rad_s,
         };
         self.out
+    }
+
+    /// The heading hold's yaw-rate correction ([`HeadingHold`]): while a turn is commanded
+    /// θ_ref follows the measured heading (the turn's rate is tracked, its lag is not made up
+    /// afterwards); otherwise θ_ref holds, drawn to within `max_error_rad` of the measured
+    /// heading, and the correction is `clamp(K e, ±ω_max)`, rad/s.
+    fn heading_correction(&mut self, h: &HeadingHold, turning: bool, heading_rad: f64) -> f64 {
+        if turning {
+            self.heading_ref_rad = Some(heading_rad);
+            return 0.0;
+        }
+        let reference = self.heading_ref_rad.unwrap_or(heading_rad);
+        let e = crate::balance::wrap_angle(reference - heading_rad)
+            .clamp(-h.max_error_rad, h.max_error_rad);
+        self.heading_ref_rad = Some(heading_rad + e);
+        (h.gain_per_s * e).clamp(-h.max_rate_rad_s, h.max_rate_rad_s)
     }
 
     /// The balancer's forward ball-velocity reference: the command while it leads the chair by

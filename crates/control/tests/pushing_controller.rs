@@ -46,6 +46,10 @@ fn try_controller(
             .expect("cfg");
     let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
     cfg.solver = solver;
+    // each test here isolates one mechanism against a chair whose measured heading stands
+    // still: the heading hold (its own test below) would add its turn back toward the
+    // reference to every command
+    cfg.heading_hold = None;
     // no wall-clock limit in tests: a loaded machine must not change the answer
     cfg.clarabel.time_limit_s = 10.0;
     cfg.osqp.time_limit_s = 10.0;
@@ -1485,7 +1489,7 @@ fn the_paper_formulation_refuses_every_addition() {
     let (c, _) = controller(FormulationKind::Paper, SolverKind::ClosedForm);
     let good = *c.config();
     good.validate().expect("shipped paper config");
-    let cases: [(&str, fn(&mut PushingControllerConfig)); 14] = [
+    let cases: [(&str, fn(&mut PushingControllerConfig)); 15] = [
         ("velocity_feedback_per_s", |c| {
             c.velocity_feedback_per_s = [1.0, 0.0]
         }),
@@ -1522,6 +1526,13 @@ fn the_paper_formulation_refuses_every_addition() {
         ("steering.hold_below_m_s", |c| {
             c.steering.hold_below_m_s = 0.1
         }),
+        ("heading_hold", |c| {
+            c.heading_hold = Some(attendant_control::pushing::HeadingHold {
+                gain_per_s: 1.0,
+                max_rate_rad_s: 0.2,
+                max_error_rad: 1.0,
+            })
+        }),
     ];
     for (field, turn_on) in cases {
         let mut cfg = good;
@@ -1531,5 +1542,73 @@ fn the_paper_formulation_refuses_every_addition() {
             e.to_string().contains(field) && e.to_string().contains("without additions"),
             "{field}: {e}"
         );
+    }
+}
+
+/// The heading hold: from the first fresh chair sample, or the end of a commanded turn, the
+/// heading is held; a chair turned off it gets `clamp(K e, ±ω_max)` added to the command, the
+/// error is held within `max_error_rad`, a commanded turn is tracked by its rate alone, and a
+/// stale tracker drops the reference.
+#[test]
+fn the_heading_hold_turns_the_command_back_toward_the_commanded_heading() {
+    use attendant_control::pushing::HeadingHold;
+    for f in WITH_ADDITIONS {
+        let text = std::fs::read_to_string(
+            root().join(format!("config/controller/pushing_{}.toml", f.name())),
+        )
+        .expect("cfg");
+        let cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+        let h: HeadingHold = cfg.heading_hold.expect("shipped on");
+        let (_, chair) = controller(f, SolverKind::Clarabel);
+        let mut cfg = cfg;
+        cfg.clarabel.time_limit_s = 10.0;
+        let mut c =
+            PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
+                .expect("controller");
+        let dt = 0.01;
+        let at = |t: f64, heading: f64, omega: f64| {
+            let mut i = input(t, 0.2, &chair);
+            i.chair.value.heading_rad = heading;
+            i.command.omega_rad_s = omega;
+            i
+        };
+        // the first sample sets the reference: no correction
+        let o = c.step(&at(0.0, 0.3, 0.0), dt);
+        assert_eq!(o.heading_correction_rad_s, 0.0, "{f:?}");
+        // the chair turned 0.05 rad off a straight command: K e back
+        let o = c.step(&at(0.01, 0.25, 0.0), dt);
+        let expect = (h.gain_per_s * 0.05).min(h.max_rate_rad_s);
+        assert!(
+            (o.heading_correction_rad_s - expect).abs() < 1e-9,
+            "{f:?}: {} against {expect}",
+            o.heading_correction_rad_s
+        );
+        // during a commanded turn the reference follows the chair: no correction, and after
+        // the turn the heading where it ended is held
+        let o = c.step(&at(0.02, 0.4, 0.1), dt);
+        assert_eq!(o.heading_correction_rad_s, 0.0, "{f:?}");
+        let o = c.step(&at(0.03, 0.4, 0.0), dt);
+        assert!(o.heading_correction_rad_s.abs() < 1e-12, "{f:?}");
+        // a large error: the correction is capped, the reference drawn to within max_error
+        let o = c.step(&at(0.04, 0.4 - 3.0, 0.0), dt);
+        assert!(
+            (o.heading_correction_rad_s - h.max_rate_rad_s).abs() < 1e-12,
+            "{f:?}"
+        );
+        // the chair turned back onto the drawn reference (max_error from where it was): no
+        // error left
+        let back = 0.4 - 3.0 + h.max_error_rad;
+        let o = c.step(&at(0.05, back, 0.0), dt);
+        assert!(
+            o.heading_correction_rad_s.abs() < 1e-9,
+            "{f:?}: {}",
+            o.heading_correction_rad_s
+        );
+        // a stale tracker drops the reference: the next fresh sample starts a new one
+        let mut stale = at(1.0, 2.0, 0.0);
+        stale.chair.stamp_s = 0.0;
+        c.step(&stale, dt);
+        let o = c.step(&at(1.01, 2.0, 0.0), dt);
+        assert_eq!(o.heading_correction_rad_s, 0.0, "{f:?}");
     }
 }

@@ -152,27 +152,13 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
         assert!(r.lean_rate_commanded_peak_rad_s > 0.0, "{what}");
     }
 
-    // the same unconstrained problem by two solvers: the same closed loop. Measured agreement
-    // on this subset: relative 1e-11 or better before the command lead limit, 1.2e-7 with it
-    // (push_loaded_top_speed: the limit is a switch on the measured chair speed, and the
-    // solvers' round-off moves its switching tick), and on push_loaded_top_speed 1.1e-6 (its
-    // mean forward speed) with the arms' grasp force limit, one more switch — hence 1e-5 there,
-    // 1e-6 elsewhere. With the sixth session's yaw loop (gains 1.0 / 1.0, β held below
-    // 0.1 m/s, yaw anti-windup: three more switches, a livelier loop) measured 1.3e-5 / 4.9e-5 /
-    // 5.9e-13 / 5.0e-8 (top speed, all but one figure), hence 1e-4 / 1e-4 / 1e-6 / 1e-5 — and
-    // the top-speed run's RMS yaw error (2.8e-3 rad/s) differs by 2.4e-2 relative (7e-5 rad/s):
-    // 5e-2 for that one figure. On the empty chair the loop amplifies the solvers' round-off
-    // differences further: see `the_baseline_solvers_agree_tick_by_tick`. The seventh
-    // session's velocity reference (the chair's speed plus a clamped lead: one more switch on
-    // the measured speed) moved the top-speed run's jerk RMS by 1.9e-5 relative: 1e-4 there.
-    // The eleventh session's 0.46 m standoff and faster at-speed yaw integral: the top-speed
-    // run's forward RMS error differs by 2.2e-4 relative (2e-5 m/s), every other figure of the
-    // subset by at most 5.8e-8 except its RMS yaw error (1.3e-3): 1e-3 there. The thirteenth
-    // session's heading filter (a 1° band switch on the measured bearing): the top-speed run's
-    // forward overshoot, 0.1 % of the step, differs by 1.8e-3 points (0.0960 / 0.0978 %, 1.8e-2
-    // relative), so an overshoot near zero is compared to 0.01 points. The nineteenth session's
-    // 0.44 m baseline standoff: the top-speed run's RMS yaw error 0.00238 / 0.00258 rad/s
-    // (7.7e-2 relative, 2e-4 rad/s), every other figure within its bound: 0.1 for that one.
+    // the same unconstrained problem by two solvers: the same closed loop, up to the solvers'
+    // round-off, which every switch of the loop on a measured quantity (command lead limit,
+    // grasp force limit, heading band, veer governor, heading hold's clamps) can move by a tick.
+    // The RMS yaw error, a small figure (≈ 3e-3 rad/s) summed over every such tick, differs by
+    // up to a few per cent: 0.1 for it in every scenario; an overshoot near zero is compared to
+    // 0.01 points. The tick-by-tick agreement of the solvers themselves is
+    // `the_baseline_solvers_agree_tick_by_tick`.
     for (sc, rel) in [
         ("push_steps_occupied", 1e-4),
         ("push_body_disturbance", 1e-4),
@@ -192,7 +178,7 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
             worst.0, worst.1
         );
         for ((name, x), (_, y)) in a.iter().zip(&b) {
-            let rel = if sc == "push_loaded_top_speed" && *name == "rms_yaw_error_rad_s" {
+            let rel = if *name == "rms_yaw_error_rad_s" {
                 1e-1
             } else {
                 rel

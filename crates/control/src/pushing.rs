@@ -141,16 +141,13 @@ pub struct PushingControllerConfig {
     pub hand_force_feedforward: f64,
     /// Below this commanded forward speed v_b the balancer's ball-velocity reference gains the
     /// lateral velocity of the robot's orbit about the rear-axle midpoint,
-    /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`), m/s; 0 = off. ω is the chair's measured
-    /// yaw rate capped at the command's magnitude (0 when they disagree in sign): the robot
-    /// follows the turn the chair makes, never leads it. Turning in place the robot must move
-    /// sideways at ω s, and the balancer's velocity term (`station_kv`) leaned against it
-    /// (0.22 of 0.3 rad/s). Faded out with speed because the unfaded term made the 0.3 rad/s
-    /// turn at 0.45 m/s run at 0.44–0.51 rad/s. With the commanded ω instead of the measured
-    /// one it made turning in place from rest overshoot by 55–76 % (docs/pushing.md). Typical
-    /// 0.05–0.2 when on. Default 0.
+    /// `−ω s (1 − |v|/v_b)` (s = `standoff_axle_m`), m/s. ω is the chair's measured yaw rate
+    /// capped at the command's magnitude (0 when they disagree in sign): turning in place the
+    /// robot must move sideways at ω s, and without it the balancer's velocity term leans
+    /// against that motion; faded out with speed, where the chair's own forward motion carries
+    /// the turn (docs/pushing.md "Orbit feed-forward"). Typical 0.05–0.2. Absent: off.
     #[serde(default)]
-    pub orbit_feedforward_below_m_s: f64,
+    pub orbit_feedforward_below_m_s: Option<f64>,
     /// Two yaw velocity integrals, one learned while turning in place and one at speed,
     /// blended by the orbit's fade `1 − |v|/v_b` (v_b = `orbit_feedforward_below_m_s`): each
     /// regime misses a different yaw moment (at speed the model's `m p_x v ω` asks for more than
@@ -159,18 +156,15 @@ pub struct PushingControllerConfig {
     #[serde(default)]
     pub yaw_integral_per_regime: bool,
     /// Splits the at-speed yaw integral into a straight-line part θ₀ and a part θ₁ per unit of
-    /// commanded turn rate, ω_ref (rad/s) being that unit; 0 = off (one at-speed integral).
-    /// The at-speed yaw term becomes `K_i (θ₀ + θ₁ ω_cmd/ω_ref)`; θ₀ learns
-    /// `(1 − min(|ω_cmd|/ω_ref, 1)) e` (while driving straight), θ₁ learns `(ω_cmd/ω_ref) e`
-    /// (the gradient of its regressor, e the yaw-rate error). Both regimes miss different yaw
-    /// moments: in a turn the model's `m p_x v ω` and bearing friction (odd in ω), straight a
-    /// lateral CoM offset or an uneven rolling resistance. With one integral the turn's value
-    /// was carried into the straight restart after the stop — a yaw-moment demand of −0.35 N·m
-    /// with ω = 0 commanded, whose lateral lean swung the body off the chair (Fig. 5's hand
-    /// mismatch) — and each turn had to unlearn the last one's opposite sign.
-    /// Typical 0.1–0.3 when on. Default 0. docs/pushing.md.
+    /// commanded turn rate, ω_ref (rad/s) being that unit: the yaw term becomes
+    /// `K_i (θ₀ + θ₁ ω_cmd/ω_ref)`; θ₀ learns `(1 − min(|ω_cmd|/ω_ref, 1)) e` (driving
+    /// straight), θ₁ learns `(ω_cmd/ω_ref) e` (e the yaw-rate error). A turn misses moments odd
+    /// in ω (the model's `m p_x v ω`, bearing friction), straight driving others (a lateral CoM
+    /// offset, uneven rolling resistance): one integral carried a turn's value into the straight
+    /// drive after it (docs/pushing.md "Split yaw integral"). Typical 0.1–0.3. Absent: one
+    /// at-speed integral.
     #[serde(default)]
-    pub yaw_integral_turn_rate_rad_s: f64,
+    pub yaw_integral_turn_rate_rad_s: Option<f64>,
     /// Conditional integration of the velocity integral per axis [forward, yaw] (shipped for the
     /// quasi-static formulations; off for the MPC, whose integral is its disturbance estimate):
     /// an error is not integrated while the last tick's planned wrench fell
@@ -213,66 +207,54 @@ pub struct PushingControllerConfig {
     /// the wrong way and then 35 % past the command — is not turned into body yaw, and the
     /// hand targets, which turn with the reference, stop swinging the chair. The chair's
     /// measured yaw rate as the feed-forward instead made the robot chase the chair (empty yaw
-    /// overshoot 28 → 46 %). Shipped 1 for every formulation (the quasi-static ones since the
-    /// thirteenth session, with the split yaw integral: Fig. 5's hand mismatch 1.3 → 1.0 cm;
-    /// docs/pushing.md). Typical 0.2–1 when on. Default 0.
+    /// overshoot 28 → 46 %). docs/pushing.md "Heading reference". Typical 0.2–1 when on.
+    /// Default 0.
     #[serde(default)]
     pub heading_bearing_time_constant_s: f64,
     /// The part of the bearing within ± this band is closed with
     /// `heading_bearing_time_constant_s`, the part beyond it at once, rad: the filter is for
     /// the robot's own sway of a few degrees, not for a chair that has turned away (closing
-    /// 20–40° with τ let heavy chairs spin under the hands in the constraint suite: arm force
-    /// 7–12× the limit; with 3° and τ = 1 s the perturbed suite's seed 167 still reached 8.0×,
-    /// 4.0× with 1°). Shipped 3° for the MPC, 1° for the quasi-static formulations. Typical
-    /// 0.015–0.1. Default 0.0524 (3°).
+    /// 20–40° with τ lets a heavy chair spin under the hands, the grasp force many times its
+    /// limit). Typical 0.015–0.1. Default 0.0524 (3°).
     #[serde(default = "default_heading_bearing_band")]
     pub heading_bearing_band_rad: f64,
     /// How far the chair's heading in {T} may lie beyond the one the steering asks (−β) before
-    /// the robot stops turning further away from it, rad; 0 = off. Beyond it the heading
-    /// reference's increment — the commanded yaw rate and the bearing's closure — is dropped
-    /// when it would widen the gap, and so is the balancer's yaw-rate feed-forward: a heavy
-    /// chair that does not turn (rolling resistance on an off-centre load) is no longer left
-    /// behind by a robot that turns at the command, its hands dragged 0.2–0.35 m from their
-    /// targets (the constraint suite's seed 244: the robot at +0.86 rad, the chair at +0.03).
-    /// Shipped 0.2 (0.05 stalled turning in place: 0.31 → 0.05 rad/s, a normal turn holds the
-    /// chair that far behind the hands). With the guard on, a turn that would take the chair's
-    /// heading in {T} further beyond the steering's β limit (or this band, if wider) is held as
-    /// well (the band, measured from −β, otherwise lets the hands hold the chair at the β limit
-    /// plus the band).
-    /// Typical 0.15–0.3.
+    /// the robot stops turning further away from it, rad (the heading guard). Beyond it the
+    /// heading reference's increment — the commanded yaw rate and the bearing's closure — and
+    /// the balancer's yaw-rate feed-forward are dropped when they would widen the gap, and a turn
+    /// that would take the chair's heading in {T} beyond the β limit (or this band, if wider) is
+    /// held as well: a heavy chair that does not turn (rolling resistance on an off-centre load)
+    /// is not left behind by a robot turning at the command, its hands dragged from their
+    /// targets. A normal turn holds the chair some 0.05–0.1 rad behind the hands, so the band
+    /// must lie above that (docs/pushing.md "Heading guard and veer governor"). Typical
+    /// 0.15–0.3. Absent: off.
     #[serde(default)]
-    pub relative_heading_band_rad: f64,
+    pub relative_heading_band_rad: Option<f64>,
     /// The part of the axle's bearing beyond ± this is closed even while the heading guard
     /// (`relative_heading_band_rad`) holds the rest, rad: the guard keeps the robot from
     /// turning away from a lagging chair, not from facing it. Typical 0.05–0.2; default 0.1.
     #[serde(default = "default_guard_bearing_limit")]
     pub guard_bearing_limit_rad: f64,
-    /// How far the heading reference may lead the measured body yaw, rad; 0 = off. The yaw
-    /// drive's PD saturates at `yaw_torque_limit / yaw_kp` (20 / 200 = 0.1 rad), and the arms,
-    /// whose targets turn with the reference, can out-pull it (two hands at the 80 N limit
-    /// 0.4 m ahead of the yaw axis: ≈ 64 N·m against 20 N·m); a reference that runs on past a
-    /// body that cannot follow stores the difference in the arms' springs, and the body is
-    /// then whipped round with the chair (perturbed suite seed 250: the reference 0.66 rad
-    /// ahead of the body, the body swinging ±1 rad at 0.55 Hz, a grasp force of 707 N).
-    /// Shipped 0.1 (0.2 measured a little worse, docs/constraint-suite.md; both experiment
-    /// tables are identical to the printed digit with either). Typical 0.1–0.3.
+    /// How far the heading reference may lead the measured body yaw, rad. The yaw drive's PD
+    /// saturates at `yaw_torque_limit / yaw_kp` (20 / 200 = 0.1 rad), and the arms, whose
+    /// targets turn with the reference, can out-pull it (two hands at the 80 N limit 0.4 m ahead
+    /// of the yaw axis: ≈ 64 N·m against 20 N·m); a reference that runs on past a body that
+    /// cannot follow stores the difference in the arms' springs, and the body is then whipped
+    /// round with the chair (docs/pushing.md "Heading lead limit"). Typical 0.1–0.3. Absent:
+    /// off.
     #[serde(default)]
-    pub heading_lead_limit_rad: f64,
+    pub heading_lead_limit_rad: Option<f64>,
     /// The forward command slows down while the chair veers: with the chair's heading in {T}
     /// `gap` beyond −β, the tracked forward command (and its acceleration feed-forward) is
     /// scaled by `s`, which moves at `veer_slowdown_rate_per_s` toward
-    /// `clamp((b₁ − |gap|)/(b₁ − b₀), 0, 1)` for this `[b₀, b₁]`, rad; `[0, 0]` = off. A heavy
-    /// chair on an off-centre load yaws against the command while it is pushed (the rolling
-    /// resistance of its more loaded wheel), and neither the lateral lean (bounded) nor β (held
-    /// by `steering.lead_limit_deg`) turns it back; stopping the push removes that moment and
-    /// the hands' couple realigns the chair (the constraint suite's seeds 107 and 244: the
-    /// chair 30–45° across the robot, a hand 0.28–0.35 m from its target). Shipped [0.12, 0.27]
-    /// for the baseline (twentieth session: [0.15, 0.3] let a body push drive the robot into a
-    /// heavy chair veering against the turn, a hand 0.153 m from its target; [0.1, 0.25] and
-    /// [0.1, 0.3] cost an arm-force run each) and [0.15, 0.3] for the other formulations
-    /// (docs/constraint-suite.md); typical [0.1, 0.3].
+    /// `clamp((b₁ − |gap|)/(b₁ − b₀), 0, 1)` for this `[b₀, b₁]`, rad. A heavy chair on an
+    /// off-centre load yaws against the command while it is pushed (the rolling resistance of
+    /// its more loaded wheel), and neither the lateral lean (bounded) nor β (held by
+    /// `steering.lead_limit_deg`) turns it back; stopping the push removes that moment and the
+    /// hands' couple realigns the chair (docs/pushing.md "Heading guard and veer governor").
+    /// Typical [0.1, 0.3]. Absent: off.
     #[serde(default)]
-    pub veer_slowdown_rad: [f64; 2],
+    pub veer_slowdown_rad: Option<[f64; 2]>,
     /// How fast the veer scale `s` moves, 1/s (1: from full command to a stop in 1 s).
     #[serde(default = "default_veer_rate")]
     pub veer_slowdown_rate_per_s: f64,
@@ -360,18 +342,21 @@ impl PushingControllerConfig {
             )?;
         }
         positive("standoff_axle_m", self.standoff_axle_m)?;
-        non_negative(
-            "orbit_feedforward_below_m_s",
-            self.orbit_feedforward_below_m_s,
-        )?;
+        if let Some(vb) = self.orbit_feedforward_below_m_s {
+            positive("orbit_feedforward_below_m_s", vb)?;
+        }
         non_negative(
             "heading_bearing_time_constant_s",
             self.heading_bearing_time_constant_s,
         )?;
         non_negative("heading_bearing_band_rad", self.heading_bearing_band_rad)?;
-        non_negative("relative_heading_band_rad", self.relative_heading_band_rad)?;
+        if let Some(b) = self.relative_heading_band_rad {
+            positive("relative_heading_band_rad", b)?;
+        }
         non_negative("guard_bearing_limit_rad", self.guard_bearing_limit_rad)?;
-        non_negative("heading_lead_limit_rad", self.heading_lead_limit_rad)?;
+        if let Some(l) = self.heading_lead_limit_rad {
+            positive("heading_lead_limit_rad", l)?;
+        }
         let ff = self.hand_force_feedforward;
         if !(0.0..=1.0).contains(&ff) {
             return Err(FieldError::new(
@@ -379,22 +364,20 @@ impl PushingControllerConfig {
                 format!("is a share of the planned force, 0 … 1, got {ff}"),
             ));
         }
-        let [b0, b1] = self.veer_slowdown_rad;
-        non_negative("veer_slowdown_rad[0]", b0)?;
-        if b1 != 0.0 || b0 != 0.0 {
+        if let Some([b0, b1]) = self.veer_slowdown_rad {
+            non_negative("veer_slowdown_rad[0]", b0)?;
             positive("veer_slowdown_rad[1]", b1)?;
             if b1 <= b0 {
                 return Err(FieldError::new(
                     "veer_slowdown_rad",
-                    format!("needs b0 < b1 (or [0, 0] for off), got [{b0}, {b1}]"),
+                    format!("needs b0 < b1, got [{b0}, {b1}]"),
                 ));
             }
             positive("veer_slowdown_rate_per_s", self.veer_slowdown_rate_per_s)?;
         }
-        non_negative(
-            "yaw_integral_turn_rate_rad_s",
-            self.yaw_integral_turn_rate_rad_s,
-        )?;
+        if let Some(w) = self.yaw_integral_turn_rate_rad_s {
+            positive("yaw_integral_turn_rate_rad_s", w)?;
+        }
         for k in 0..2 {
             non_negative(
                 &format!("anti_windup_shortfall[{k}]"),
@@ -472,10 +455,13 @@ impl PushingControllerConfig {
                 "the hands' force feed-forward (0)",
             );
         }
-        if self.orbit_feedforward_below_m_s != 0.0 {
-            return on("orbit_feedforward_below_m_s", "the orbit feed-forward (0)");
+        if self.orbit_feedforward_below_m_s.is_some() {
+            return on(
+                "orbit_feedforward_below_m_s",
+                "the orbit feed-forward (absent)",
+            );
         }
-        if self.yaw_integral_per_regime || self.yaw_integral_turn_rate_rad_s != 0.0 {
+        if self.yaw_integral_per_regime || self.yaw_integral_turn_rate_rad_s.is_some() {
             return on("yaw_integral_per_regime", "the split yaw integral");
         }
         if self.command_lead_limit.is_some() {
@@ -493,14 +479,14 @@ impl PushingControllerConfig {
                 "the heading reference's filter (0)",
             );
         }
-        if self.relative_heading_band_rad != 0.0 {
-            return on("relative_heading_band_rad", "the heading guard (0)");
+        if self.relative_heading_band_rad.is_some() {
+            return on("relative_heading_band_rad", "the heading guard (absent)");
         }
-        if self.heading_lead_limit_rad != 0.0 {
-            return on("heading_lead_limit_rad", "the heading lead limit (0)");
+        if self.heading_lead_limit_rad.is_some() {
+            return on("heading_lead_limit_rad", "the heading lead limit (absent)");
         }
-        if self.veer_slowdown_rad != [0.0; 2] {
-            return on("veer_slowdown_rad", "the veer governor ([0, 0])");
+        if self.veer_slowdown_rad.is_some() {
+            return on("veer_slowdown_rad", "the veer governor (absent)");
         }
         if self.steering.lead_limit_deg.is_some() {
             return on("steering.lead_limit_deg", "β's lead limit (absent)");
@@ -537,8 +523,8 @@ fn default_heading_bearing_band() -> f64 {
 /// `Λ M̄_d⁻¹ K̄_d` (≈ 120–1150 N/m at the grasp posture for the configured 600, and not diagonal
 /// in {H}); without it the hands hold `K̄_d` itself (docs/impedance.md "Static stiffness"). The
 /// MPC's arm-force and workspace rows plan with `K̄_d`; it runs the unshaped law with its own
-/// stiffness and damping (config/controller/pushing_mpc.toml, docs/constraint-suite.md
-/// seventeenth session). The quasi-static formulations keep the low-level configuration.
+/// stiffness and damping (config/controller/pushing_mpc.toml). The quasi-static formulations
+/// keep the low-level configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArmImpedanceOverride {
@@ -1077,13 +1063,13 @@ impl PushingController {
                 }
                 // the at-speed yaw integral split by the commanded turn rate: θ₀ learns while
                 // straight, θ₁ in proportion to ω_cmd/ω_ref (its regressor)
-                let w_ref = self.cfg.yaw_integral_turn_rate_rad_s;
-                let (straight, turn) = if j == 1 && w_ref > 0.0 {
-                    let r = cmd.omega_rad_s / w_ref;
-                    (1.0 - r.abs().min(1.0), r)
-                } else {
-                    (1.0, 0.0)
-                };
+                let (straight, turn) =
+                    if let (1, Some(w_ref)) = (j, self.cfg.yaw_integral_turn_rate_rad_s) {
+                        let r = cmd.omega_rad_s / w_ref;
+                        (1.0 - r.abs().min(1.0), r)
+                    } else {
+                        (1.0, 0.0)
+                    };
                 self.velocity_integral[j] =
                     (self.velocity_integral[j] + (1.0 - f) * straight * e * dt).clamp(-lim, lim);
                 if j == 1 {
@@ -1239,10 +1225,9 @@ impl PushingController {
                 };
                 // the whole turn is guarded, not only its feed-forward: a bearing held off the
                 // axis (the ball displaced by the lateral lean against a chair that does not
-                // turn) otherwise turned the robot on at 0.08 rad/s (suite seed 48). But the
-                // bearing beyond `guard_bearing_limit_rad` is always closed: the axle far off the
-                // robot's axis stretches the arms sideways (perturbed seed 728: held at a
-                // 0.6 rad bearing, a grasp force spike of 666 N)
+                // turn) otherwise turns the robot on. But the bearing beyond
+                // `guard_bearing_limit_rad` is always closed: the axle far off the robot's axis
+                // stretches the arms sideways into a grasp-force spike
                 let lim = self.cfg.guard_bearing_limit_rad;
                 let far = rel.bearing_rad - rel.bearing_rad.clamp(-lim, lim);
                 input.frame_yaw_rad
@@ -1334,11 +1319,9 @@ impl PushingController {
     /// How much of the command counts as turning in place: `1 − min(|v|/v_b, 1)` with
     /// v_b = `orbit_feedforward_below_m_s` (0 when that is off).
     fn in_place_share(&self, cmd: &ShapedCommand) -> f64 {
-        let vb = self.cfg.orbit_feedforward_below_m_s;
-        if vb > 0.0 {
-            1.0 - (cmd.v_m_s.abs() / vb).min(1.0)
-        } else {
-            0.0
+        match self.cfg.orbit_feedforward_below_m_s {
+            Some(vb) => 1.0 - (cmd.v_m_s.abs() / vb).min(1.0),
+            None => 0.0,
         }
     }
 
@@ -1365,10 +1348,9 @@ impl PushingController {
     /// moves toward its target at `veer_slowdown_rate_per_s`; an unknown relative heading
     /// leaves the target at 1.
     fn veer_governor(&mut self, cmd: &mut ShapedCommand, relative: Option<ChairRelative>, dt: f64) {
-        let [b0, b1] = self.cfg.veer_slowdown_rad;
-        if b1 <= b0 {
+        let Some([b0, b1]) = self.cfg.veer_slowdown_rad else {
             return;
-        }
+        };
         let target = match relative {
             Some(rel) => {
                 let gap = (rel.heading_t_rad + self.steering.beta_rad()).abs();
@@ -1382,23 +1364,24 @@ impl PushingController {
         };
         let step = self.cfg.veer_slowdown_rate_per_s * dt;
         self.veer_scale += (target - self.veer_scale).clamp(-step, step);
-        // the scale's own rate ṡ v is not fed forward: with it the baseline's lean followed
-        // each stop and restart at its rate bound (suite seeds 1–300: every achieved limit
-        // held in 266 runs instead of 295, the achieved lean rate 0.71 rad/s); the velocity
-        // feedback brakes more gently
+        // the scale's own rate ṡ v is not fed forward: with it the lean followed each stop and
+        // restart at its rate bound; the velocity feedback brakes more gently
         cmd.accel_m_s2 *= self.veer_scale;
         cmd.v_m_s *= self.veer_scale;
     }
 
     /// [`heading_guard`] with this controller's band and β limit.
     fn guarded_turn(&self, turn: f64, heading_t_rad: f64, beta_rad: f64) -> f64 {
-        heading_guard(
-            turn,
-            heading_t_rad,
-            beta_rad,
-            self.cfg.relative_heading_band_rad,
-            self.cfg.steering.beta_limit_deg.to_radians(),
-        )
+        match self.cfg.relative_heading_band_rad {
+            Some(band) => heading_guard(
+                turn,
+                heading_t_rad,
+                beta_rad,
+                band,
+                self.cfg.steering.beta_limit_deg.to_radians(),
+            ),
+            None => turn,
+        }
     }
 
     /// The heading reference (rad, {I}) and its yaw-rate feed-forward (rad/s), held within
@@ -1406,9 +1389,8 @@ impl PushingController {
     /// so a wrapped IMU yaw does not matter); unchanged when the limit is off or the yaw is
     /// unknown or not finite.
     fn held_to_body(&self, heading: f64, yaw_rate: f64, body_yaw_rad: Option<f64>) -> (f64, f64) {
-        let lim = self.cfg.heading_lead_limit_rad;
-        match body_yaw_rad {
-            Some(y) if lim > 0.0 && y.is_finite() && heading.is_finite() => {
+        match (body_yaw_rad, self.cfg.heading_lead_limit_rad) {
+            (Some(y), Some(lim)) if y.is_finite() && heading.is_finite() => {
                 let lead = crate::balance::wrap_angle(heading - y);
                 if lead.abs() <= lim {
                     return (heading, yaw_rate);

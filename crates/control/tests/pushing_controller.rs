@@ -360,7 +360,7 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
     let e = short.validate().expect_err("N = 1");
     assert!(e.to_string().contains("horizon_steps"), "{e}");
     let mut orbit = good;
-    orbit.orbit_feedforward_below_m_s = -0.1;
+    orbit.orbit_feedforward_below_m_s = Some(-0.1);
     let e = orbit.validate().expect_err("negative fade speed");
     assert!(e.to_string().contains("orbit_feedforward_below_m_s"), "{e}");
     let mut lead = good;
@@ -378,7 +378,7 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
         .collect::<Vec<_>>()
         .join("\n");
     let old: PushingControllerConfig = toml::from_str(&old).expect("parse without the key");
-    assert_eq!(old.orbit_feedforward_below_m_s, 0.0);
+    assert_eq!(old.orbit_feedforward_below_m_s, None);
     assert_eq!(old.ball_velocity_lead_n_s, None);
     // an unknown key is refused
     let typo = text.replace("horizon_steps", "horizon_stepz");
@@ -395,9 +395,9 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
 fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
     for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        assert_eq!(c.config().orbit_feedforward_below_m_s, 0.1, "{f:?}");
-        let mut cfg = *c.config();
-        cfg.orbit_feedforward_below_m_s = 0.1;
+        assert_eq!(c.config().orbit_feedforward_below_m_s, Some(0.1), "{f:?}");
+        let cfg = *c.config();
+        let vb = 0.1;
         let mut c =
             PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
                 .expect("controller");
@@ -405,7 +405,7 @@ fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
         for (k, (v, omega, expect)) in [
             (0.0, 0.3, -0.3 * s),
             (0.0, -0.2, 0.2 * s),
-            (0.5 * cfg.orbit_feedforward_below_m_s, 0.3, -0.15 * s),
+            (0.5 * vb, 0.3, -0.15 * s),
             (0.2, 0.3, 0.0),
             (-0.2, 0.3, 0.0),
         ]
@@ -506,8 +506,8 @@ fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
     for f in [FormulationKind::Baseline, FormulationKind::Constrained] {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let w_ref = c.config().yaw_integral_turn_rate_rad_s;
-        assert_eq!(w_ref, 0.1, "{f:?}: shipped value");
-        let build = |w: f64| {
+        assert_eq!(w_ref, Some(0.1), "{f:?}: shipped value");
+        let build = |w: Option<f64>| {
             let mut cfg = *c.config();
             cfg.yaw_integral_turn_rate_rad_s = w;
             PushingController::new(cfg, robot(), chair.config().geometry, chair.parameters())
@@ -523,13 +523,13 @@ fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
             c.step(&i, 0.01).demand[1]
         };
         let mut bad = *c.config();
-        bad.yaw_integral_turn_rate_rad_s = -0.1;
+        bad.yaw_integral_turn_rate_rad_s = Some(-0.1);
         let err = rejected(bad, &chair);
         assert!(err.contains("yaw_integral_turn_rate_rad_s"), "{f:?}: {err}");
 
         // 2 s of a 0.2 rad/s turn at 0.3 m/s that the chair over-turns by 0.02 rad/s (or, with
         // `omega_cmd` 0, 2 s straight with the chair drifting at −0.02 rad/s)
-        let trained = |w: f64, omega_cmd: f64| {
+        let trained = |w: Option<f64>, omega_cmd: f64| {
             let mut c = build(w).expect("controller");
             for k in 1..=200 {
                 let measured = if omega_cmd == 0.0 {
@@ -546,12 +546,12 @@ fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
             let mut c = build(w_ref).expect("fresh");
             tick(&mut c, 201, omega_cmd, omega_cmd)
         };
-        let after = |w: f64, taught: f64, omega_cmd: f64| {
+        let after = |w: Option<f64>, taught: f64, omega_cmd: f64| {
             let mut c = trained(w, taught);
             tick(&mut c, 201, omega_cmd, omega_cmd) - fresh(omega_cmd)
         };
         let straight_split = after(w_ref, 0.2, 0.0);
-        let straight_single = after(0.0, 0.2, 0.0);
+        let straight_single = after(None, 0.2, 0.0);
         assert!(
             straight_split.abs() < 1e-9,
             "{f:?}: straight after the turn the split controller asks {straight_split} N·m more than an untrained one"
@@ -569,7 +569,7 @@ fn the_turns_yaw_integral_is_not_carried_into_straight_driving() {
             (plus + minus).abs() < 0.05 * plus.abs(),
             "{f:?}: mirrored in the opposite turn: {plus} and {minus} N·m"
         );
-        let single_minus = after(0.0, 0.2, -0.2);
+        let single_minus = after(None, 0.2, -0.2);
         assert!(
             single_minus < -0.05,
             "{f:?}: one integral: {single_minus} N·m"
@@ -1104,9 +1104,9 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
     for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let band = c.config().relative_heading_band_rad;
-        assert_eq!(band, 0.2, "{f:?}: shipped band");
+        assert_eq!(band, Some(0.2), "{f:?}: shipped band");
         let mut bad = *c.config();
-        bad.relative_heading_band_rad = -0.1;
+        bad.relative_heading_band_rad = Some(-0.1);
         let err = rejected(bad, &chair);
         assert!(err.contains("relative_heading_band_rad"), "{f:?}: {err}");
         for (a, omega, passes) in [
@@ -1116,12 +1116,12 @@ fn the_robot_does_not_turn_away_from_a_chair_that_lags_beyond_the_band() {
             (0.3, 0.1, true),
             (-0.1, 0.1, true), // within the band
         ] {
-            let run = |band: f64| {
+            let run = |band: Option<f64>| {
                 let mut cfg = *c.config();
                 cfg.relative_heading_band_rad = band;
                 chair_held_tick(cfg, &chair, a, 0.0, omega, None)
             };
-            let (on, off) = (run(band), run(0.0));
+            let (on, off) = (run(band), run(None));
             let rel = on.chair_relative.expect("hands");
             let h = rel.heading_t_rad;
             assert!((h - a).abs() < 1e-9, "{f:?}: fixture heading {h} for {a}");
@@ -1249,12 +1249,12 @@ fn regression_the_band_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
 fn regression_a_bearing_held_off_the_axis_turned_the_robot_away_from_the_chair() {
     for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
-        let run = |band: f64| {
+        let run = |band: Option<f64>| {
             let mut cfg = *c.config();
             cfg.relative_heading_band_rad = band;
             chair_held_tick(cfg, &chair, -0.3, 0.03, 0.0, None)
         };
-        let (on, off) = (run(c.config().relative_heading_band_rad), run(0.0));
+        let (on, off) = (run(c.config().relative_heading_band_rad), run(None));
         let b = on.chair_relative.expect("hands").bearing_rad;
         assert!(b > 0.05, "{f:?}: fixture bearing {b}");
         assert!(
@@ -1285,7 +1285,9 @@ fn regression_the_guard_held_the_robot_away_from_an_axle_far_off_its_axis() {
         // the hands 0.15 m to the left: the axle's bearing ≈ atan(0.15 / 0.46)
         let o = chair_held_tick(cfg, &chair, -0.3, 0.15, 0.0, None);
         let rel = o.chair_relative.expect("hands");
-        assert!(rel.heading_t_rad + o.steering.beta_rad < -cfg.relative_heading_band_rad);
+        assert!(
+            rel.heading_t_rad + o.steering.beta_rad < -cfg.relative_heading_band_rad.expect("on")
+        );
         let b = rel.bearing_rad;
         assert!(b > 0.25, "{f:?}: fixture bearing {b}");
         let want = 0.7 + (b - cfg.guard_bearing_limit_rad);
@@ -1311,12 +1313,12 @@ fn the_heading_reference_is_held_within_its_lead_of_the_body_yaw() {
     for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
-        assert_eq!(cfg.heading_lead_limit_rad, 0.1, "{f:?}: shipped");
+        assert_eq!(cfg.heading_lead_limit_rad, Some(0.1), "{f:?}: shipped");
         let mut bad = cfg;
-        bad.heading_lead_limit_rad = -0.1;
+        bad.heading_lead_limit_rad = Some(-0.1);
         let err = rejected(bad, &chair);
         assert!(err.contains("heading_lead_limit_rad"), "{f:?}: {err}");
-        let lim = cfg.heading_lead_limit_rad;
+        let lim = cfg.heading_lead_limit_rad.expect("on");
         let tick =
             |body: Option<f64>, omega: f64| chair_held_tick(cfg, &chair, -0.3, 0.15, omega, body);
         let free = tick(None, 0.0).balance.yaw_rad;
@@ -1373,7 +1375,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
     for f in WITH_ADDITIONS {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
-        let [b0, b1] = cfg.veer_slowdown_rad;
+        let [b0, b1] = cfg.veer_slowdown_rad.expect("shipped on");
         // the baseline starts slowing sooner (twentieth session, docs/constraint-suite.md)
         let band = if f == FormulationKind::Baseline {
             [0.12, 0.27]
@@ -1391,7 +1393,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
         assert_eq!(rate, shipped, "{f:?}");
         for bad in [[0.3, 0.15], [-0.1, 0.2]] {
             let mut b = cfg;
-            b.veer_slowdown_rad = bad;
+            b.veer_slowdown_rad = Some(bad);
             let err =
                 PushingController::new(b, robot(), chair.config().geometry, chair.parameters())
                     .err()
@@ -1404,7 +1406,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
                 .expect("controller");
         // the same first tick without the governor: the chair at the command's speed, no brake
         let mut off = cfg;
-        off.veer_slowdown_rad = [0.0, 0.0];
+        off.veer_slowdown_rad = None;
         let mut ungoverned =
             PushingController::new(off, robot(), chair.config().geometry, chair.parameters())
                 .expect("controller");
@@ -1501,7 +1503,7 @@ fn the_paper_formulation_refuses_every_addition() {
         }),
         ("hand_force_feedforward", |c| c.hand_force_feedforward = 0.5),
         ("orbit_feedforward_below_m_s", |c| {
-            c.orbit_feedforward_below_m_s = 0.1
+            c.orbit_feedforward_below_m_s = Some(0.1)
         }),
         ("yaw_integral_per_regime", |c| {
             c.yaw_integral_per_regime = true
@@ -1516,10 +1518,14 @@ fn the_paper_formulation_refuses_every_addition() {
             c.heading_bearing_time_constant_s = 1.0
         }),
         ("relative_heading_band_rad", |c| {
-            c.relative_heading_band_rad = 0.2
+            c.relative_heading_band_rad = Some(0.2)
         }),
-        ("heading_lead_limit_rad", |c| c.heading_lead_limit_rad = 0.1),
-        ("veer_slowdown_rad", |c| c.veer_slowdown_rad = [0.1, 0.3]),
+        ("heading_lead_limit_rad", |c| {
+            c.heading_lead_limit_rad = Some(0.1)
+        }),
+        ("veer_slowdown_rad", |c| {
+            c.veer_slowdown_rad = Some([0.1, 0.3])
+        }),
         ("steering.lead_limit_deg", |c| {
             c.steering.lead_limit_deg = Some(1.0)
         }),

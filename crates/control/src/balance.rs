@@ -78,9 +78,9 @@ pub struct BalanceConfig {
     /// and low-passes of the lean, the lean acceleration (differenced gyro rates) and the
     /// balancer's torque, from which the model's increments run — not from the last raw sample
     /// at rest, whose noise the balancer would otherwise answer with a torque offset held
-    /// through the gap (perturbed MPC seeds 396, 400, 461: 3–4 N·m from a 2.5σ sample, the true
-    /// lean rate past its limit; docs/balancing.md). 0 starts from the last sample at zero acceleration. Typical 2–10
-    /// (3 shipped: the lag is ≈ 1/(2π f), the noise passed ∝ α = 1 − exp(−2π f dt)).
+    /// through the gap (3–4 N·m from a 2.5σ sample at sensor noise ×2.3–2.9, the true lean rate
+    /// past its limit; docs/balancing.md). 0 starts from the last sample at zero acceleration.
+    /// Typical 2–10 (3 shipped: the lag is ≈ 1/(2π f), the noise passed ∝ α = 1 − exp(−2π f dt)).
     #[serde(default)]
     pub dead_reckon_filter_hz: f64,
 }
@@ -366,11 +366,11 @@ impl Balancer {
         } else {
             // across an IMU gap the angles are carried forward at the last measured rates
             // (dead reckoning) instead of frozen: a frozen lean under a 0.2 s drop-out with
-            // noise ×2.3 toppled the robot (suite seeds 360, 391; docs/constraint-suite.md).
+            // noise ×2.3 topples the robot pushing a heavy chair (docs/constraint-suite.md).
             // With a lean model the rates follow what the balancer's own torque and gravity do
-            // to the body since the gap began: at constant rates the balancer did not see its
-            // torque act, and the body's lean rate ran past its limit 120–180 ms into
-            // 160–197 ms gaps (perturbed constrained seeds 231, 372, 396, 438, 837).
+            // to the body since the gap began: at constant rates the balancer does not see its
+            // torque act, and the body's lean rate runs past its limit 120–180 ms into
+            // 160–197 ms gaps (docs/balancing.md "Across an IMU gap").
             let m = &mut self.last_imu;
             if let Some(model) = &self.model {
                 let anchor = match (self.gap, self.gap_start) {

@@ -223,10 +223,10 @@ impl LowLevel {
             self.next_impedance_s = t + 1.0 / self.cfg.impedance_rate_hz;
             self.last_impedance_s = Some(t);
             // across an IMU gap the arms keep running on their fresh joint readings with the
-            // balancer's dead-reckoned body: holding the whole last input instead froze the joint
-            // torques for the gap, and a frozen 80 N pair pushed on while the chair and the ball
-            // moved (constrained seed 837 with perturbations fell after a 0.2 s gap;
-            // docs/constraint-suite.md)
+            // balancer's dead-reckoned body: holding the whole last input would freeze the joint
+            // torques for the gap, and a frozen 80 N pair pushes on while the chair and the ball
+            // move (a 133 kg chair braked into a reverse under a 0.2 s gap pushes the robot over
+            // that way; docs/constraint-suite.md)
             let imu = if imu_ok {
                 imu
             } else {

@@ -343,7 +343,7 @@ fn across_a_gap_in_closed_loop_the_filtered_start_stays_nearer_the_body() {
     println!(
         "closed loop, lean error at the gap's end (RMS of 60 noise draws): {filtered:.5} rad filtered, {at_rest:.5} from the last sample at rest"
     );
-    // measured (nineteenth session): 0.0040 rad filtered at 3 Hz (0.0056 at 5 Hz, 0.0094 at 10),
+    // measured: 0.0040 rad filtered at 3 Hz (0.0056 at 5 Hz, 0.0094 at 10),
     // 0.0185 from the last sample at rest
     assert!(filtered < 0.3 * at_rest, "{filtered} vs {at_rest}");
 }

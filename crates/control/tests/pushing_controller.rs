@@ -389,8 +389,8 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
 /// `orbit_feedforward_below_m_s` the balancer's ball-velocity reference carries that lateral
 /// velocity at low forward speed (faded out by it), for every formulation. With a zero lateral
 /// reference the balancer's velocity term leans against the orbit (turning in place 0.22–0.24 of
-/// 0.3 rad/s, 34.6 kg; 0.28–0.30 with the term) — shipped on for every formulation (for the MPC
-/// since the eighteenth session: docs/mpc.md).
+/// 0.3 rad/s, 34.6 kg; 0.28–0.30 with the term) — shipped on for every formulation, the MPC
+/// included (docs/mpc.md).
 #[test]
 fn with_the_orbit_feedforward_the_balancer_is_told_the_robot_orbits_the_axle() {
     for f in WITH_ADDITIONS {
@@ -984,10 +984,9 @@ fn beta_is_held_below_the_hold_speed_and_steers_above_it() {
 
 /// `heading_bearing_time_constant_s`: with τ > 0 the robot's heading reference advances by the
 /// commanded ω·dt and closes dt/τ of the rear-axle bearing within ± `heading_bearing_band_rad`,
-/// the part beyond the band at once; with τ = 0 (the quasi-static formulations' setting) it
-/// jumps to the bearing. Shipped τ = 1 s for every formulation (the MPC since the ninth
-/// session, the quasi-static ones since the thirteenth), the band 3° for the MPC and 1° for the
-/// quasi-static ones (docs/pushing.md).
+/// the part beyond the band at once; with τ = 0 it jumps to the bearing. Shipped τ = 1 s for
+/// every formulation, the band 3° for the MPC and 1° for the quasi-static ones
+/// (docs/pushing.md).
 #[test]
 fn the_heading_reference_filters_the_bearing_within_its_band() {
     for f in WITH_ADDITIONS {
@@ -1376,7 +1375,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
         let (c, chair) = controller(f, SolverKind::Clarabel);
         let cfg = *c.config();
         let [b0, b1] = cfg.veer_slowdown_rad.expect("shipped on");
-        // the baseline starts slowing sooner (twentieth session, docs/constraint-suite.md)
+        // the baseline starts slowing sooner (docs/constraint-suite.md)
         let band = if f == FormulationKind::Baseline {
             [0.12, 0.27]
         } else {
@@ -1384,7 +1383,7 @@ fn a_veering_chair_slows_the_forward_command_to_a_stop_and_recovers() {
         };
         assert_eq!([b0, b1], band, "{f:?}: shipped band");
         let rate = cfg.veer_slowdown_rate_per_s;
-        // the baseline stops twice as fast (docs/pushing.md, seventeenth session)
+        // the baseline stops twice as fast (docs/pushing.md)
         let shipped = if f == FormulationKind::Baseline {
             2.0
         } else {

@@ -1,13 +1,12 @@
 //! The constraint-violation suite's CI sample: seeded random wheelchairs and commands, every
 //! formulation (baseline, constrained, MPC); every run keeps the commanded lean, lean rate and β
-//! within their limits, never falls and never sends a non-finite command, and (since the
-//! fourteenth session) keeps the achieved quantities — true CoM lean and rate, β at the hands,
-//! end-effector displacement, grasp force — within theirs plus the stated tolerances
-//! (docs/constraint-suite.md). Over more seeds the test fails while any run breaks either,
-//! after printing its report. `ATTENDANT_SUITE_RUNS=n` runs n seeds per
-//! formulation instead of the CI sample (printing the pass count and the worst case's seed);
-//! `ATTENDANT_SUITE_PERTURB=1` adds sensor noise ×1–3, body and chair pushes up to 100 N and a
-//! sensor drop-out to every case; `ATTENDANT_SUITE_ONLY=baseline,mpc` limits the formulations;
+//! within their limits, never falls and never sends a non-finite command, and keeps the achieved
+//! quantities — true CoM lean and rate, β at the hands, end-effector displacement, grasp force —
+//! within theirs plus the stated tolerances (docs/constraint-suite.md). Over more seeds the test
+//! fails while any run breaks either, after printing its report. `ATTENDANT_SUITE_RUNS=n` runs n
+//! seeds per formulation instead of the CI sample (printing the pass count and the worst case's
+//! seed); `ATTENDANT_SUITE_PERTURB=1` adds sensor noise ×1–3, body and chair pushes up to 100 N and
+//! a sensor drop-out to every case; `ATTENDANT_SUITE_ONLY=baseline,mpc` limits the formulations;
 //! `ATTENDANT_SUITE_THREADS=2` runs the seeds on two threads (same report).
 #![allow(missing_docs)]
 
@@ -131,13 +130,9 @@ fn random_pushing_runs_stay_within_their_limits() {
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
-/// Seeds 1..=runs of formulation `v`, run on `threads` threads, in seed order.
 /// The CI sample with the perturbations (noise ×1–3, pushes on body and chair, a sensor
-/// drop-out): seeds 1–8 per formulation hold every commanded and achieved limit. Added in the
-/// nineteenth session, when no perturbed run of seeds 1–1000 fell and the ones still breaking an
-/// achieved limit were the quasi-static shoulder-stop class (none below seed 145; since the
-/// twentieth session none of seeds 1–1000 with any formulation); the random test above keeps
-/// the unperturbed sample.
+/// drop-out): seeds 1–8 per formulation hold every commanded and achieved limit; the random test
+/// above keeps the unperturbed sample.
 #[test]
 fn ci_sample_with_perturbations_holds_every_limit() {
     let template = template();
@@ -158,6 +153,7 @@ fn ci_sample_with_perturbations_holds_every_limit() {
     assert!(bad.is_empty(), "{bad:?}");
 }
 
+/// Seeds 1..=runs of formulation `v`, run on `threads` threads, in seed order.
 fn run_seeds(
     template: &Scenario,
     v: Variant,
@@ -182,20 +178,16 @@ fn run_seeds(
         .collect()
 }
 
-/// What broke: the 1000-seed suite's falls (2026-12-13: baseline 15 of 1000, constrained 1, MPC
-/// 2; every one with a 93–148 kg payload, most commanding more than 0.45 m/s). The chair could
-/// not follow the shaped command, the command ran away from it, and the velocity feedback, its
-/// integral and the balancer's command-referenced velocity term wound up together until the
-/// lean went beyond recovery (MPC seed 695: 148 kg, rolling resistance ×3, the chair at 0.04 m/s
-/// against 0.45 m/s, lean 6°, then a yaw breakaway at 1.4 rad/s and a lateral fall). Held with
-/// `command_lead_limit` (the tracked command asks at most 0.2 m/s and 0.3 rad/s beyond the chair): none
-/// falls; seed 431 fell with a 0.2 rad/s yaw lead and is kept here. (Seeds 411, 796 and 873 had stopped falling earlier, with the IMU dead reckoning and
-/// the arm task-inertia cap; baseline 678, the one fall left with the lead limit, stopped with
-/// the jerk-limited command; with a 0.1–0.2 rad/s lean-rate bound baseline 614 and 873 fell:
-/// docs/command-shaping.md; baseline 614 fell again with the balancer's lean damping 0.5 m/rad
-/// and stands since the hand targets are carried with the lean; baseline 873 falls with them and
-/// is `regression_fall_left_with_the_lean_carried_targets` now.) `--nocapture` prints what each
-/// seed drew.
+/// Heavy chairs (93–148 kg payloads, most commanded beyond 0.45 m/s) that cannot follow the
+/// shaped command: a command that runs away from the chair winds the velocity feedback, its
+/// integral and the balancer's command-referenced velocity term up together until the lean is
+/// beyond recovery (MPC seed 695: 148 kg, rolling resistance ×3, the chair at 0.04 m/s against
+/// 0.45 m/s, lean 6°, then a yaw breakaway at 1.4 rad/s and a lateral fall). `command_lead_limit`
+/// (the tracked command asks at most 0.2 m/s and 0.3 rad/s beyond the chair) holds them: none of
+/// the narrow draw's seeds listed below falls unperturbed (seed 431 falls with a 0.2 rad/s yaw
+/// lead). Some stand on other parts as well: 411 and 796 on the IMU dead reckoning and the arm
+/// task-inertia cap, the baseline's 678 on the jerk-limited command (docs/command-shaping.md).
+/// `--nocapture` prints what each seed drew.
 #[test]
 fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     rerun_known_falls(
@@ -214,10 +206,9 @@ fn regression_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     );
 }
 
-/// The same with perturbations (`ATTENDANT_SUITE_PERTURB=1`, 2026-12-13, with the lean
-/// dead-reckoned across IMU gaps: baseline 21 of 1000, constrained 6, MPC 2 fell; no commanded
-/// limit exceeded): with the command lead limit none of these falls (seed 240 fell with a
-/// 0.2 rad/s yaw lead and is kept here).
+/// The same with perturbations (`ATTENDANT_SUITE_PERTURB=1`, the lean dead-reckoned across IMU
+/// gaps): with the command lead limit none of the seeds listed below falls (seed 240 falls with a
+/// 0.2 rad/s yaw lead).
 #[test]
 fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_away() {
     rerun_known_falls(
@@ -236,17 +227,14 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
     );
 }
 
-/// What broke: the achieved limits the CI sample's seed 1 broke (148.7 kg payload, its CoM
-/// (0.24, 0.13) m off the chair's; ignored as known-failing since the fourth session): the
-/// formulations bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector
-/// displacement it implies, but the grasp force peaked at 1.25–3.75× the limit while the heavy
-/// chair accelerated or turned (thirteenth session: baseline 100.1 N at 3.92 s against 80 + 20).
-/// Since the fourteenth session's heading guard and veer governor (the robot stops turning away
-/// from a chair that lags beyond −β and slows the push while it veers;
+/// The formulations bound the modelled quasi-static arm force `k φ` (80 N) and the end-effector
+/// displacement it implies, not the grasp force itself: while a heavy chair accelerates or turns
+/// the grasp force can pass the limit. The CI sample's seed 1 (148.7 kg payload, its CoM
+/// (0.24, 0.13) m off the chair's) peaks at 1.25–3.75× the limit without the heading guard and the
+/// veer governor (the baseline 100.1 N at 3.92 s against 80 + 20). With them (the robot stops
+/// turning away from a chair that lags beyond −β and slows the push while it veers;
 /// `the_robot_does_not_turn_away_…`, `a_veering_chair_slows_…`) every achieved limit holds:
 /// baseline 0.90× the force limit, 0.57× the displacement margin; constrained 0.80×, 0.79×.
-/// (Seeds 3 and 6, and the MPC's 3 and 4, had left this list with the singularity-robust task
-/// inertia, baseline 4 and constrained 2 and 4 with the sixth session's yaw loop.)
 #[test]
 fn regression_achieved_arm_force_and_workspace_exceeded_their_limits_seed_1() {
     check_achieved(&[
@@ -255,20 +243,21 @@ fn regression_achieved_arm_force_and_workspace_exceeded_their_limits_seed_1() {
     ]);
 }
 
-/// What broke: CI seed 2 (130.2 kg payload) broke the baseline's achieved limits (in the
-/// list of known violations since the fourth session): arm force 1.79× the limit (tolerance 1.25×),
-/// hand displacement 0.81× the margin. With β kept within 1° of the
-/// chair's measured angle (`steering.lead_limit_deg`, eighth session): 1.07× and 0.65×.
+/// A β that runs ahead of a heavy chair loads the baseline's arms: the CI sample's seed 2
+/// (130.2 kg payload) reaches 1.79× the arm force limit (tolerance 1.25×) and 0.81× the hand
+/// displacement margin when β is not bound to the chair. With β kept within 1° of the chair's
+/// measured angle (`steering.lead_limit_deg`): 1.07× and 0.65×.
 #[test]
 fn regression_beta_ran_ahead_of_a_heavy_chair_seed_2() {
     check_achieved(&[(Variant::ALL[0], &[2_u64][..])]);
 }
 
-/// What broke: CI seeds 2 (130.2 kg payload) and 4 (109.5 kg, friction ×0.34) broke achieved
-/// arm and workspace limits (baseline seed 4, constrained seeds 2 and 4; in the ignored list
-/// above since the fourth session). With the sixth session's yaw loop every achieved limit
-/// holds: baseline seed 4 arm force 0.83× the limit and hand displacement 0.97× the margin,
-/// constrained seed 2 1.15× (tolerance 1.25×) / 0.72×, seed 4 0.72× / 0.92×.
+/// Heavy chairs of the CI sample, seeds 2 (130.2 kg payload) and 4 (109.5 kg, friction ×0.34):
+/// baseline seed 4 and constrained seeds 2 and 4 break achieved arm and workspace limits without
+/// the yaw loop (orbit feed-forward on the measured yaw rate, β held below 0.1 m/s, yaw
+/// conditional integration). With it every achieved limit holds: baseline seed 4 arm force 0.83×
+/// the limit and hand displacement 0.97× the margin, constrained seed 2 1.15× (tolerance 1.25×) /
+/// 0.72×, seed 4 0.72× / 0.92×.
 #[test]
 fn regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4() {
     check_achieved(&[
@@ -277,14 +266,13 @@ fn regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4() {
     ]);
 }
 
-/// What broke: the balancer's forward velocity reference was the shaped command, so while a
-/// heavy chair lagged the command (or the ball swung against it, the non-minimum-phase start
-/// of a lean) its velocity term leaned the robot beyond the pushing controller's lean and
-/// the arms took the difference: baseline seeds 59 and 75, constrained 33 and 82 (111–145 kg
-/// payloads) broke the achieved arm-force limit (1.50 / 1.35 / 1.68 / 1.76× the limit; tolerance
-/// 1.25×). With the reference leading
-/// the chair's speed by at most `ball_velocity_lead_n_s / m` = 9 N·s / m every achieved limit
-/// holds (1.01 / 1.02 / 0.89 / 0.91×; seventh session, docs/pushing.md).
+/// A balancer whose forward velocity reference is the shaped command leans the robot beyond the
+/// pushing controller's lean while a heavy chair lags the command (or the ball swings against
+/// it, the non-minimum-phase start of a lean), and the arms take the difference: so baseline
+/// seeds 59 and 75 and constrained 33 and 82 (111–145 kg payloads) break the achieved arm-force
+/// limit (1.50 / 1.35 / 1.68 / 1.76× the limit; tolerance 1.25×). With the reference leading the
+/// chair's speed by at most `ball_velocity_lead_n_s / m` = 9 N·s / m every achieved limit holds
+/// (1.01 / 1.02 / 0.89 / 0.91×; docs/pushing.md).
 #[test]
 fn regression_velocity_reference_ran_ahead_of_heavy_chairs() {
     check_achieved(&[
@@ -293,16 +281,16 @@ fn regression_velocity_reference_ran_ahead_of_heavy_chairs() {
     ]);
 }
 
-/// What broke (fourteenth session, traced): heavy chairs with an off-centre load that do not
-/// turn the way the robot does. Seed 244 (139 kg payload, its CoM 0.13 m right, rolling
-/// resistance ×2.9) yawed clockwise against the command and stuck while the robot turned on at
-/// the command (robot +0.86 rad, chair +0.03, a hand 0.35 m from its target); seed 107 (133 kg,
-/// CoM 0.09 m left, ×2.6) yawed left against a right turn and swung 0.66 rad across; seed 48
-/// (143 kg, ×2.6, turning in place) stuck while a bearing held off the axis by the lateral lean
-/// turned the robot away at 0.08 rad/s. Hand displacement 0.150–0.35 m against 0.12 + 0.03 m
-/// for every formulation (the MPC's 48 and 75 too). With the heading guard
-/// (`relative_heading_band_rad`) and the veer governor (`veer_slowdown_rad`) every achieved
-/// limit holds.
+/// Heavy chairs with an off-centre load that do not turn the way the robot does are left behind
+/// by a robot that turns on (traced without the guard and the governor below). Seed 244 (139 kg
+/// payload, its CoM 0.13 m right, rolling resistance ×2.9) yawed clockwise against the command
+/// and stuck while the robot turned on at the command (robot +0.86 rad, chair +0.03, a hand
+/// 0.35 m from its target); seed 107 (133 kg, CoM 0.09 m left, ×2.6) yawed left against a right
+/// turn and swung 0.66 rad across; seed 48 (143 kg, ×2.6, turning in place) stuck while a bearing
+/// held off the axis by the lateral lean turned the robot away at 0.08 rad/s. Hand displacement
+/// 0.150–0.35 m against 0.12 + 0.03 m for every formulation (the MPC's 48 and 75 too). With the
+/// heading guard (`relative_heading_band_rad`) and the veer governor (`veer_slowdown_rad`) every
+/// achieved limit holds.
 #[test]
 fn regression_stuck_off_centre_chairs_were_left_behind_by_the_turning_robot() {
     check_achieved(&[
@@ -312,12 +300,13 @@ fn regression_stuck_off_centre_chairs_were_left_behind_by_the_turning_robot() {
     ]);
 }
 
-/// What broke (fifteenth session, traced; perturbed seed 250: 94.5 kg, rolling resistance ×2.75,
-/// an 88 N push on the body): the push yawed the body, whose yaw drive (20 N·m) the arms out-pull,
-/// while the heading reference ran on — 0.66 rad ahead of the body at 6.55 s, closing a bearing
-/// the hands' own tracking error held beyond the guard's limit — and the body swung ±1 rad about
-/// it at 0.55 Hz until it whipped the chair round: a grasp force of 707 N. Worst arm force / limit
-/// without the limit, baseline / constrained / MPC: seed 250 8.92 / 9.39 / 7.45, seed 952 (126.8 kg,
+/// A heading reference that runs on while a push yaws the body, whose yaw drive (20 N·m) the arms
+/// out-pull, stores the difference in the arms' springs, and the body swings about the reference
+/// until it whips the chair round. Traced on perturbed seed 250 (94.5 kg, rolling resistance
+/// ×2.75, an 88 N push on the body): the reference ran 0.66 rad ahead of the body at 6.55 s,
+/// closing a bearing the hands' own tracking error held beyond the guard's limit, and the body
+/// swung ±1 rad about it at 0.55 Hz until a grasp force of 707 N. Worst arm force / limit without
+/// the lead limit, baseline / constrained / MPC: seed 250 8.92 / 9.39 / 7.45, seed 952 (126.8 kg,
 /// a 64 N push) 3.85 / 3.53 / 9.10, the MPC's seed 222 9.03; with `heading_lead_limit_rad` = 0.1
 /// 0.81–1.03, and every achieved limit holds.
 #[test]
@@ -332,11 +321,11 @@ fn regression_a_heading_reference_run_ahead_of_the_body_whipped_the_chair_round(
     );
 }
 
-/// What broke (fifteenth session's 1000-run perturbed suite): every lean-rate failure of the
-/// constrained formulation — seeds 231, 372, 396, 438, 837 — fell 120–180 ms into an IMU
-/// drop-out of 160–197 ms, while the balancer dead-reckoned the lean at its last measured rates
-/// and did not see its own torque act on the body (true lean rate up to 0.78 rad/s against
-/// 0.5 + 0.2). With the lean dead-reckoned through the body's linear response to that torque
+/// At its last measured rates alone the lean dead-reckoned across an IMU drop-out does not see
+/// the balancer's own torque act on the body: the constrained formulation's lean-rate failures in
+/// the perturbed narrow draw — seeds 231, 372, 396, 438, 837 — come 120–180 ms into drop-outs of
+/// 160–197 ms (true lean rate up to 0.78 rad/s against 0.5 + 0.2); the baseline's 231 is rerun
+/// too. With the lean dead-reckoned through the body's linear response to that torque
 /// (`dead_reckon_with_model`, docs/balancing.md), every achieved limit holds.
 #[test]
 fn regression_the_lean_rate_ran_past_its_limit_in_an_imu_gap() {
@@ -349,14 +338,14 @@ fn regression_the_lean_rate_ran_past_its_limit_in_an_imu_gap() {
     );
 }
 
-/// What broke (eighteenth session's 1000-run perturbed suite): the MPC's last three failures —
-/// seeds 396, 400, 461, noise ×2.3–2.9 — were the true lean rate at 0.40–0.42 rad/s (0.2 + 0.2) at
-/// the end of a 0.18 s IMU drop-out, and seed 315 (a 0.09 s drop-out, noise ×2) broke the arm
-/// force limit for baseline and constrained (115 / 110 N). The gap started from the last raw
-/// sample at rest: its noise (2.5σ in 461) became a torque offset held through the gap that the
-/// dead reckoning did not see, and an acceleration already under way (396) was dropped. With the
-/// gap starting from the filtered lean, torque and lean acceleration (`dead_reckon_filter_hz`,
-/// docs/balancing.md "Where a gap starts") every achieved limit holds.
+/// A gap started from the last raw IMU sample at rest: that sample's noise becomes a torque
+/// offset held through the gap that the dead reckoning does not see, and an acceleration already
+/// under way is dropped. So the MPC's perturbed seeds 396, 400, 461 (noise ×2.3–2.9) run the true
+/// lean rate to 0.40–0.42 rad/s (0.2 + 0.2) at the end of a 0.18 s IMU drop-out (2.5σ of noise in
+/// 461, an acceleration under way in 396), and seed 315 (a 0.09 s drop-out, noise ×2) breaks the
+/// arm force limit for baseline and constrained (115 / 110 N). With the gap starting from the
+/// filtered lean, torque and lean acceleration (`dead_reckon_filter_hz`, docs/balancing.md
+/// "Where a gap starts") every achieved limit holds.
 #[test]
 fn regression_a_noisy_imu_sample_held_through_a_gap_ran_the_lean_rate_past_its_limit() {
     check_achieved_perturbed(
@@ -369,28 +358,26 @@ fn regression_a_noisy_imu_sample_held_through_a_gap_ran_the_lean_rate_past_its_l
     );
 }
 
-/// What broke (sixteenth session, printed every 2 ms where a grasp force passed 95–100 N): in
-/// the baseline's arm-force failures a shoulder joint j2 sat at or past its −2° stop while the
-/// impedance law's own task force was 30–60 N — braking or reversing a heavy chair, the body
-/// leant back beyond its target, the hands were pulled ahead of their targets and the arm
-/// stretched onto the stop, which then carried the handle's force (up to 114 N unperturbed, seed
-/// 677). With the baseline standing 0.45 m behind the axle instead of 0.46 (docs/pushing.md "The
-/// baseline 1 cm closer") these hold every achieved limit. (Unperturbed 677 held then and breaks
-/// the arm-force limit again with the hands' force feed-forward — 101.6 N against 80 + 20, the
-/// body leaning back 0.119 rad against a 0.077 rad target while reversing and turning a 147.5 kg
-/// off-centre chair; docs/constraint-suite.md, eighteenth session.)
+/// Braking or reversing a heavy chair, the body leans back beyond its target, the hands are
+/// pulled ahead of their targets and an arm stretches onto its shoulder stop (j2 at or past −2°),
+/// which then carries the handle's force while the impedance law's own task force is 30–60 N
+/// (printed every 2 ms where a grasp force passed 95–100 N in the baseline's arm-force failures;
+/// up to 114 N on the unperturbed seed 677, whose own test is
+/// `regression_heavy_chairs_pulled_an_arm_onto_its_shoulder_stop_at_the_standoff`). With the
+/// baseline standing nearer the axle (`standoff_axle_m`, docs/pushing.md "Standoff") the
+/// perturbed seeds listed below hold every achieved limit.
 #[test]
 fn regression_the_baseline_stretched_an_arm_onto_its_shoulder_stop() {
     check_achieved_perturbed(&[(Variant::ALL[0], &[153_u64, 309, 362, 367][..])], true);
 }
 
-/// What broke (eighteenth session, the quasi-static formulations' arm-force and hand-displacement
-/// failures of the seventeenth): pulling, braking or reversing a heavy chair (94–149 kg, friction
-/// up to ×3, mostly while turning), the hands stood `F / K` — 3–5 cm — ahead of their targets,
-/// which stretched an arm onto its shoulder stop (j2), and the stop carried the handle's force
-/// (100.4–124 N against 80 + 20). With a share of the planned force given to each hand as a
-/// feed-forward (`hand_force_feedforward`, docs/pushing.md "Force feed-forward") the hands stay
-/// near their targets and every achieved limit holds.
+/// Pulling, braking or reversing a heavy chair (94–149 kg, friction up to ×3, mostly while
+/// turning), the quasi-static formulations' hands stand `F / K` — 3–5 cm — ahead of their targets,
+/// which stretches an arm onto its shoulder stop (j2), and the stop carries the handle's force
+/// (100.4–124 N against 80 + 20 on the seeds listed below without a force feed-forward). With a
+/// share of the planned force given to each hand as a feed-forward (`hand_force_feedforward`,
+/// docs/pushing.md "Force feed-forward") the hands stay near their targets and every achieved
+/// limit holds.
 #[test]
 fn regression_heavy_chairs_pulled_the_hands_off_their_targets_onto_the_shoulder_stop() {
     check_achieved(&[
@@ -409,30 +396,29 @@ fn regression_heavy_chairs_pulled_the_hands_off_their_targets_onto_the_shoulder_
     );
 }
 
-/// What broke (fifteenth session, traced; the MPC's seed 192: 128 kg, turning in place at the
-/// shaper's −0.3 rad/s (−0.39 asked) against a chair that barely turned): β followed the chair
-/// at its rate bound, and the heading guard, whose band is measured from −β, let the robot turn on while β grew, until
-/// the hands held the chair at 0.70 rad in {T} against 35° + 5° = 0.698 (seeds 677, 685, 929:
-/// 0.6982–0.7000). With the guard also holding any turn that takes the chair beyond the β
-/// limit itself, every achieved limit holds. (Seed 526, 0.7000 rad, is another case — a chair
-/// that yaws faster than the robot turns — and still fails.)
+/// Turning in place against a chair that barely turns, β follows the chair at its rate bound,
+/// and a heading guard whose band is measured from −β lets the robot turn on while β grows, until
+/// the hands hold the chair past the β limit. Traced on the MPC's seed 192 (128 kg, turning in
+/// place at the shaper's −0.3 rad/s, −0.39 asked): the chair at 0.70 rad in {T} against
+/// 35° + 5° = 0.698 (seeds 677, 685, 929: 0.6982–0.7000). With the guard also holding any turn
+/// that takes the chair beyond the β limit itself, every achieved limit holds. (Seed 526,
+/// 0.7000 rad, is another case — a chair that yaws faster than the robot turns — and belongs to
+/// `regression_the_mpcs_soft_grip_let_heavy_chairs_pull_the_hands_off_their_targets`.)
 #[test]
 fn regression_the_mpc_let_the_hands_hold_the_chair_beyond_the_beta_limit() {
     check_achieved(&[(Variant::ALL[2], &[192_u64, 677, 685, 929][..])]);
 }
 
-/// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
-/// while any breaks an achieved limit.
-/// What broke (seventeenth session, traced): with Eq. 4's inertia shaping the hands' static
-/// stiffness is `Λ M̄⁻¹ K̄` — ≈ 120–250 N/m across the push at the grasp posture for the
-/// configured 600 (docs/impedance.md "Static stiffness") — and heavy, draggy chairs swung or
-/// were shoved 0.15–0.18 m from the MPC's hands while the task force was 10–80 N (unperturbed
-/// 494: 146 kg, rolling resistance ×2.5, the chair at 0.08–0.16 m/s under a 0.45 m/s command,
-/// the robot 9 cm closer than its standoff and the chair 0.23–0.29 rad across the hands; 568;
+/// With Eq. 4's inertia shaping the hands' static stiffness is `Λ M̄⁻¹ K̄` — ≈ 120–250 N/m across
+/// the push at the grasp posture for the configured 600 (docs/impedance.md "Static stiffness") —
+/// while the MPC's force and workspace rows plan with K̄: heavy, draggy chairs swing or are shoved
+/// 0.15–0.18 m from the MPC's hands while the task force is 10–80 N (traced on unperturbed 494:
+/// 146 kg, rolling resistance ×2.5, the chair at 0.08–0.16 m/s under a 0.45 m/s command, the
+/// robot 9 cm closer than its standoff and the chair 0.23–0.29 rad across the hands; 568;
 /// perturbed 167, 328, 505, 600, 928: within a second of a 60–100 N push on the body or the
-/// chair), or held β past 35° + 5° (526; perturbed 788, 902).
-/// The MPC's force and workspace rows plan with K̄; it now runs the unshaped law with its own
-/// stiffness and damping (`[arms]` in config/controller/pushing_mpc.toml).
+/// chair), or hold β past 35° + 5° (526; perturbed 788, 902). The MPC runs the unshaped law with
+/// its own stiffness and damping (`[arms]` in config/controller/pushing_mpc.toml), and these
+/// runs hold every achieved limit.
 #[test]
 fn regression_the_mpcs_soft_grip_let_heavy_chairs_pull_the_hands_off_their_targets() {
     check_achieved(&[(Variant::ALL[2], &[494_u64, 526, 568][..])]);
@@ -445,24 +431,24 @@ fn regression_the_mpcs_soft_grip_let_heavy_chairs_pull_the_hands_off_their_targe
     );
 }
 
-/// What broke (seventeenth session): heavy chairs with their load 0.12–0.15 m off-centre
-/// veering against the command (unperturbed 464, 795, 809, 971: 106–147 kg, rolling resistance
-/// ×1.9–2.8) went on swinging across the baseline's hands — seed 464, traced: 0.43–0.63 rad in
-/// {T} with β ≈ 0, the chair yawing at +0.67 rad/s against a −0.06 rad/s command, a hand 0.150 m
-/// from its target — while its veer governor took the forward command down at 1 /s; at 2 /s
+/// Heavy chairs with their load 0.12–0.15 m off-centre veering against the command (unperturbed
+/// 464, 795, 809, 971: 106–147 kg, rolling resistance ×1.9–2.8) swing on across the baseline's
+/// hands while a veer governor takes the forward command down at 1 /s — seed 464, traced:
+/// 0.43–0.63 rad in {T} with β ≈ 0, the chair yawing at +0.67 rad/s against a −0.06 rad/s
+/// command, a hand 0.150 m from its target. At the baseline's 2 /s (`veer_slowdown_rate_per_s`)
 /// every achieved limit holds.
 #[test]
 fn regression_the_baseline_slowed_too_late_for_a_veering_chair() {
     check_achieved(&[(Variant::ALL[0], &[464_u64, 795, 809, 971][..])]);
 }
 
-/// What broke (nineteenth session's 1000-run suites, the quasi-static formulations): a heavy
-/// chair braked, reversed or turned pulled an arm onto its shoulder stop (j2), which then carried
-/// the handle's force (100.3–104.9 N against 80 + 20). Traced (constrained 821): the hand stayed
-/// within 1 cm of its target — the impedance task is position only, the handle sets the hand's
-/// orientation, and the handle's pose relative to the shoulder put j2 on its stop. With both
-/// formulations standing 0.44 m behind the axle (baseline 0.45, constrained 0.46 before;
-/// docs/constraint-suite.md, nineteenth session) every achieved limit holds.
+/// A heavy chair braked, reversed or turned can pull an arm of the quasi-static formulations onto
+/// its shoulder stop (j2) with the hand on its target, and the stop then carries the handle's
+/// force (100.3–104.9 N against 80 + 20 with the baseline 0.45 m and the constrained formulation
+/// 0.46 m behind the axle). Traced (constrained 821): the hand stays within 1 cm of its target —
+/// the impedance task is position only, the handle sets the hand's orientation, and the handle's
+/// pose relative to the shoulder puts j2 on its stop. With both formulations standing 0.44 m
+/// behind the axle (`standoff_axle_m`, docs/pushing.md "Standoff") every achieved limit holds.
 #[test]
 fn regression_heavy_chairs_pulled_an_arm_onto_its_shoulder_stop_at_the_standoff() {
     check_achieved(&[
@@ -478,20 +464,22 @@ fn regression_heavy_chairs_pulled_an_arm_onto_its_shoulder_stop_at_the_standoff(
     );
 }
 
-/// What broke (nineteenth session, open until the twentieth): perturbed baseline 145 — a
-/// 134.9 kg chair (rolling resistance ×1.83) started from rest into a 0.19 m/s, −0.27 rad/s
-/// ramp while an 81 N push (71 N forward, 40 N sideways in {T}) drove the robot into it for
-/// 0.48 s. The chair broke away and veered against the turn (+0.5 rad/s against −0.27), its
-/// heading in {T} went 0.15 → 0.28 rad while the veer governor only began slowing the command
-/// at 0.15, both arms' task forces sat on their 80 N limit, and hand 0 was 0.153–0.157 m from
-/// its target against 0.12 + 0.03 (6.90–6.94 s). Held with the baseline's veer governor
-/// starting at 0.12 rad (`veer_slowdown_rad` [0.15, 0.3] → [0.12, 0.27]): worst displacement
-/// 1.08× the margin (1.31× before). It fails with the old band (checked).
+/// A body push can drive the robot into a heavy chair veering against the turn before a veer
+/// governor starting at 0.15 rad slows it. Perturbed baseline 145: a 134.9 kg chair (rolling
+/// resistance ×1.83) starts from rest into a 0.19 m/s, −0.27 rad/s ramp while an 81 N push
+/// (71 N forward, 40 N sideways in {T}) drives the robot into it for 0.48 s. The chair breaks
+/// away and veers against the turn (+0.5 rad/s against −0.27), its heading in {T} goes
+/// 0.15 → 0.28 rad, both arms' task forces sit on their 80 N limit, and with the governor's band
+/// at [0.15, 0.3] rad hand 0 is 0.153–0.157 m from its target against 0.12 + 0.03 (6.90–6.94 s;
+/// worst displacement 1.31× the margin: the test fails with that band). The baseline's governor
+/// starts at 0.12 rad (`veer_slowdown_rad` = [0.12, 0.27]): worst displacement 1.08× the margin.
 #[test]
 fn regression_a_body_push_drove_the_robot_into_a_heavy_chair_veering_against_the_turn() {
     check_achieved_perturbed(&[(Variant::ALL[0], &[145_u64][..])], true);
 }
 
+/// Runs the seeds unperturbed, printing the worst arm force and hand displacement of each; fails
+/// while any breaks an achieved limit.
 fn check_achieved(cases: &[(Variant, &[u64])]) {
     check_achieved_perturbed(cases, false)
 }
@@ -519,11 +507,10 @@ fn check_achieved_perturbed(cases: &[(Variant, &[u64])], perturb: bool) {
     assert!(failed.is_empty(), "{failed:?}");
 }
 
-/// What broke: the MPC's runs of CI seeds 1 and 2 (148.7 / 130.2 kg payloads) broke the
-/// achieved arm-force limit and were in the list of known violations; with the impedance law's grasp
-/// force limit and the grasp posture away from the joint stops they reached 1.25 / 1.36× the
-/// 80 N limit (tolerance: 1.25×), and with the pushing lean damping as well 0.57 / 1.17×, every
-/// achieved limit held (fifth session).
+/// The MPC on the CI sample's heaviest chairs, seeds 1 and 2 (148.7 / 130.2 kg payloads): with
+/// the impedance law's grasp force limit, the grasp posture away from the joint stops and the
+/// pushing lean damping the arm force stays within the 80 N limit plus its tolerance (1.25×):
+/// 0.57 / 1.17× the limit (1.25 / 1.36× without the lean damping), every achieved limit held.
 #[test]
 fn regression_mpc_arm_force_broke_its_limit_on_heavy_chairs() {
     let template = template();
@@ -573,59 +560,54 @@ fn regression_singular_arm_task_force_broke_the_arm_force_limit() {
     assert!(failed.is_empty(), "{failed:?}");
 }
 
-/// The fall left in the 1000-seed suite with the command lead limit [0.2 m/s, 0.3 rad/s] and the
-/// jerk-limited command (2026-12-13, fourth session): baseline seed 280 of 1000 unperturbed
-/// (146.8 kg payload, bearing friction ×2.8; reversing from −0.28 to 0.46 m/s while turning at
-/// −0.28 rad/s the chair's yaw breaks away to −1.6 rad/s at 5.6 s, and braking it from 0.5 m/s
-/// the robot leans back to the −6.9° lean bound and falls backwards at 7.1 s; constrained and
-/// MPC none). Baseline 678, the fall left before, stopped falling with the jerk-limited command.
-/// Stands since the fifth session's arm changes (the grasp force limit of the impedance law and
-/// the grasp posture away from the joint stops, docs/impedance.md): body lean 9.7° at most.
+/// Reversing a heavy chair while turning: baseline seed 280 unperturbed (146.8 kg payload,
+/// bearing friction ×2.8). Reversing from −0.28 to 0.46 m/s while turning at −0.28 rad/s the
+/// chair's yaw breaks away to −1.6 rad/s at 5.6 s, and braking it from 0.5 m/s the robot leans
+/// back to the −6.9° lean bound and falls backwards at 7.1 s with the command lead limit
+/// [0.2 m/s, 0.3 rad/s] and the jerk-limited command alone. It stands with the grasp force limit
+/// of the impedance law and the grasp posture away from the joint stops (docs/impedance.md):
+/// body lean 9.7° at most.
 #[test]
 fn regression_fall_left_with_the_command_lead_limit() {
     rerun_known_falls(&[(Variant::BOTH[0], &[280_u64][..])], false);
 }
 
-/// The fall with perturbations left with the jerk-limited command (2026-12-13, fourth session):
-/// constrained seed 837 of 1000 (132.8 kg payload; the command reverses from 0.33 to −0.30 m/s
-/// while turning at 0.23 rad/s, and the IMU drops out for 0.2 s at 4.06 s, in the middle of the
-/// braking: one arm takes 345 N, the chair yaws at −1.6 rad/s and, still rolling forward at
-/// 0.4 m/s against the reversed command, pushes the robot over backwards at 5.3 s; baseline and
-/// MPC none; before the jerk limit no perturbed run fell). Stands since the fifth session's arm
-/// changes (grasp force limit, grasp posture away from the stops): body lean 14.6° at most;
-/// 7.4° since the arms run on fresh joints with the dead-reckoned body across an IMU gap (sixth
-/// session; a change that altered only its first second had made it fall again).
+/// Braking into a reverse through an IMU drop-out: constrained seed 837 with perturbations
+/// (132.8 kg payload; the command reverses from 0.33 to −0.30 m/s while turning at 0.23 rad/s,
+/// and the IMU drops out for 0.2 s at 4.06 s, in the middle of the braking). With the
+/// jerk-limited command alone one arm takes 345 N, the chair yaws at −1.6 rad/s and, still
+/// rolling forward at 0.4 m/s against the reversed command, pushes the robot over backwards at
+/// 5.3 s. It stands with the grasp force limit and the grasp posture away from the stops (body
+/// lean 14.6° at most; 7.4° with the arms running on fresh joints with the dead-reckoned body
+/// across the IMU gap). The case is fragile: a change to its first second alone can make it
+/// fall.
 #[test]
 fn regression_perturbed_fall_left_with_the_jerk_limited_command() {
     rerun_known_falls(&[(Variant::BOTH[1], &[837_u64][..])], true);
 }
 
-/// The falls left in the 1000-seed suite after the fifth session (the arms' grasp force limit,
-/// the grasp posture away from the joint stops, the balancer's lean damping 0.3 → 0.5 m/rad):
-/// baseline seed 614 unperturbed (139.6 kg payload, rolling resistance ×2.78; a 0.54 m/s,
-/// −0.29 rad/s command the chair cannot follow: β winds up to 28° while the chair barely turns,
-/// then its yaw breaks away to −1.15 rad/s, the chair runs to 1.2 m/s and the robot falls
-/// sideways at 7.4 s; standing at 0.3 m/rad with a 15° body lean) and baseline 614 and 837 with
-/// perturbations. The constrained formulation and the MPC fell in none of the 4000 runs. They
-/// stand since the hand targets are carried with the commanded lean (`targets_lean_with_body`,
-/// docs/pushing.md): body lean 16.1° at most unperturbed.
+/// A command the chair cannot follow: baseline seed 614 unperturbed (139.6 kg payload, rolling
+/// resistance ×2.78; a 0.54 m/s, −0.29 rad/s command: β winds up to 28° while the chair barely
+/// turns, then its yaw breaks away to −1.15 rad/s and the chair runs to 1.2 m/s). With the
+/// balancer's pushing lean damping at 0.5 m/rad the robot falls sideways at 7.4 s unless the hand
+/// targets are carried with the commanded lean (`targets_lean_with_body`, docs/pushing.md): with
+/// them the body leans 16.1° at most. Baseline 614 and 837 with perturbations are the next test.
 #[test]
 fn regression_falls_left_with_the_lean_damping() {
     rerun_known_falls(&[(Variant::BOTH[0], &[614_u64][..])], false);
 }
 
 /// The perturbed half of the above: baseline seeds 614 and 837 with perturbations (standing
-/// since the lean-carried hand targets: 11.4° and 16.9°).
+/// with the lean-carried hand targets: 11.4° and 16.9°).
 #[test]
 fn regression_perturbed_falls_left_with_the_lean_damping() {
     rerun_known_falls(&[(Variant::BOTH[0], &[614_u64, 837][..])], true);
 }
 
-/// The fall left in the 1000-seed suite with the hand targets carried with the lean (fifth
-/// session): baseline seed 873 unperturbed (it had stopped falling with the IMU dead reckoning
-/// and the arm task-inertia cap; the constrained formulation and the MPC: none). Stands since
-/// the sixth session's yaw loop (orbit feed-forward on the measured yaw rate, β held below
-/// 0.1 m/s, yaw conditional integration, yaw gains 1.0 / 1.0): body lean 6.8°.
+/// Baseline seed 873 unperturbed: with the hand targets carried with the lean it stands on the
+/// yaw loop (orbit feed-forward on the measured yaw rate, β held below 0.1 m/s, yaw conditional
+/// integration) as well as on the IMU dead reckoning and the arm task-inertia cap; body lean 6.8°
+/// at most.
 #[test]
 fn regression_fall_left_with_the_lean_carried_targets() {
     rerun_known_falls(&[(Variant::BOTH[0], &[873_u64][..])], false);

@@ -151,17 +151,13 @@ fn occupied_mass_over_seeds(v: Variant) -> Vec<(u64, bool, f64)> {
 }
 
 /// Regression: with the paper's viscous friction model alone the chair's Coulomb rolling
-/// resistance (7.8 N occupied) was read as inertia — steady mass errors 4.4 / 5.9 / 4.8 kg mean
-/// over 13 seeds (baseline / constrained / MPC; 4.7 / 5.2 / 5.7 kg over seeds 1–6) — and the
-/// baseline fell with seed 11. With the EKF's Coulomb term: 2.4 / 3.8 / 3.2 kg over 13 seeds,
-/// 2.9 / 4.5 / 2.8 kg over these 7, no fall; with the publication gate as well
-/// (`IdentificationConfig::publish_mass_relative_std`) 3.3 / 4.3 / 3.9 kg over these 7 (docs/estimation.md §2);
-/// with the arm task-inertia cap and the command lead limit 3.8 / 4.2 / 1.8 kg (a lead of
-/// 0.15 m/s gave 4.2 / 5.6 / 2.2 kg); with the bearing coefficient's prior 1σ at 0.01 s/m
-/// (eighth session) 1.26 / 1.79 / 1.45 kg, and with the steering's β lead limit as well 0.30 /
-/// 0.54 / 1.28 kg; with the tenth session's low-pass parameter Jacobian and degraded wrench
-/// noise 0.66 / 0.72 / 0.55 kg.
-/// The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
+/// resistance (7.8 N occupied) is read as inertia — steady mass errors 4.4 / 5.9 / 4.8 kg mean
+/// over 13 seeds (baseline / constrained / MPC) — and the baseline falls with seed 11. The EKF's
+/// Coulomb term carries it; with the shipped controller and EKF (among them the publication gate
+/// `IdentificationConfig::publish_mass_relative_std`, the bearing coefficient's prior 1σ at
+/// 0.01 s/m, the steering's β lead limit, the low-pass parameter Jacobian and the degraded wrench
+/// noise) the mean error over these 7 seeds measured 0.66 / 0.72 / 0.55 kg (docs/estimation.md
+/// §2). The bound (5 kg, 6 %) is loose: single runs spread from 0.5 to 7.6 kg.
 fn check_occupied_mass_over_seeds(v: Variant) {
     let runs = occupied_mass_over_seeds(v);
     let mean = runs.iter().map(|r| r.2).sum::<f64>() / runs.len() as f64;
@@ -332,13 +328,13 @@ fn steps_run(v: Variant, chair: &str, seed: u64) -> StepsRun {
     }
 }
 
-/// Regression (twelfth session): with the robot 0.46 m behind the axle, the experiments'
-/// seed 21 read the empty chair's backward pull as 7.3 kg at a 1σ of 4.6 % (truth 11.8), the
-/// push that followed was gated out as implausible, and the estimate stayed low until the stop:
-/// within 10 % only from 24.9 s (baseline) and 20.9 s (constrained), against the paper's 13.4 s.
-/// Far from φ₀ the EKF's parameters now take half of each update
-/// (`WheelchairEkfConfig::parameter_update_fraction`), and an estimate lighter than what the
-/// controller has is published at a 15 % 1σ (`publish_lighter_mass_relative_std`).
+/// Regression: with the robot 0.46 m behind the axle, the experiments' seed 21 read the empty
+/// chair's backward pull as 7.3 kg at a 1σ of 4.6 % (truth 11.8), the push that followed was
+/// gated out as implausible, and the estimate stayed low until the stop: within 10 % only from
+/// 24.9 s (baseline) and 20.9 s (constrained), against the paper's 13.4 s. Far from φ₀ the EKF's
+/// parameters take half of each update (`WheelchairEkfConfig::parameter_update_fraction`), and an
+/// estimate lighter than what the controller has is published at a 15 % 1σ
+/// (`publish_lighter_mass_relative_std`).
 #[test]
 fn regression_the_empty_chairs_first_push_was_read_light_and_held_seed_21() {
     for v in &Variant::ALL[..2] {
@@ -364,12 +360,12 @@ fn regression_the_empty_chairs_first_push_was_read_light_and_held_seed_21() {
     }
 }
 
-/// Regression (tenth session): while the empty chair cruised, m̂ rose steadily (seed 1,
-/// baseline: 12.6 kg at 2 s → 14.5 kg at 20 s, out of the 10 % band from 13 s until the restart
-/// at 25 s; 0 of 13 seeds within the band sooner than the paper's 13.4 s). The EKF's parameter
-/// Jacobian took this tick's noisy wrench, which also drives the innovation (errors in
-/// variables); it now takes a 40 ms low-pass of the earlier ticks'
-/// (`WheelchairEkfConfig::jacobian_wrench_time_constant_s`; docs/estimation.md §2).
+/// Regression: while the empty chair cruised, m̂ rose steadily (seed 1, baseline: 12.6 kg at 2 s
+/// → 14.5 kg at 20 s, out of the 10 % band from 13 s until the restart at 25 s; 0 of 13 seeds
+/// within the band sooner than the paper's 13.4 s). The EKF's parameter Jacobian took this tick's
+/// noisy wrench, which also drives the innovation (errors in variables); it takes a 40 ms
+/// low-pass of the earlier ticks' (`WheelchairEkfConfig::jacobian_wrench_time_constant_s`;
+/// docs/estimation.md §2).
 #[test]
 fn regression_wrench_noise_pumped_the_cruising_empty_chairs_mass_out_of_the_band() {
     for seed in [1, 3] {
@@ -383,12 +379,11 @@ fn regression_wrench_noise_pumped_the_cruising_empty_chairs_mass_out_of_the_band
     }
 }
 
-/// Regression (tenth session): with the low-pass Jacobian on from the first tick, the empty
-/// chair's first identification (during the ballbot's backward pull before the push) came
-/// 0.2 s later, while the controller still pushed with φ₀'s 60 kg: the 0.2 m/s step of the
-/// experiments' seed 21 overshot 69 / 71 / 110 % (baseline / constrained / MPC; 10 / 0 / 2 %
-/// before). The low-pass now waits for a mass 1σ within 5 %
-/// (`WheelchairEkfConfig::jacobian_wrench_low_pass_below_mass_relative_std`).
+/// Regression: with the low-pass Jacobian on from the first tick, the empty chair's first
+/// identification (during the ballbot's backward pull before the push) came 0.2 s later, while the
+/// controller still pushed with φ₀'s 60 kg: the 0.2 m/s step of the experiments' seed 21 overshot
+/// 69 / 71 / 110 % (baseline / constrained / MPC; 10 / 0 / 2 % before). The low-pass waits for a
+/// mass 1σ within 5 % (`WheelchairEkfConfig::jacobian_wrench_low_pass_below_mass_relative_std`).
 #[test]
 fn regression_a_lagged_jacobian_delayed_the_first_identification_and_the_empty_step_overshot() {
     for v in Variant::ALL {
@@ -410,12 +405,11 @@ fn regression_a_lagged_jacobian_delayed_the_first_identification_and_the_empty_s
     }
 }
 
-/// Regression (tenth session): at the stop the right arm came within s_min 0.014 m of a
-/// singularity (shoulder j2 at its lower limit), the damped least squares read 4 of 18 N, and
-/// the EKF took the chair for lighter (MPC, occupied, seed 2: m̂ out of the 10 % band from the
-/// stop at 20 s to 22.0 s; 9 of 13 seeds within sooner than the paper). The wrench of such
-/// ticks is now flagged (`WrenchOutput::window_damped`) and the EKF takes its degraded wrench
-/// noise for them.
+/// Regression: at the stop the right arm came within s_min 0.014 m of a singularity (shoulder j2
+/// at its lower limit), the damped least squares read 4 of 18 N, and the EKF took the chair for
+/// lighter (MPC, occupied, seed 2: m̂ out of the 10 % band from the stop at 20 s to 22.0 s; 9 of
+/// 13 seeds within sooner than the paper). The wrench of such ticks is flagged
+/// (`WrenchOutput::window_damped`) and the EKF takes its degraded wrench noise for them.
 #[test]
 fn regression_a_damped_arm_at_the_stop_read_as_a_lighter_occupied_chair() {
     let (within, _, fallen) = steps_mass(Variant::ALL[2], "occupied", 2);
@@ -427,15 +421,15 @@ fn regression_a_damped_arm_at_the_stop_read_as_a_lighter_occupied_chair() {
     );
 }
 
-/// The 13-seed statistics the session notes and `docs/experiments.md` quote (ignored: ≈ 1 min on
+/// The 13-seed statistics `docs/experiments.md` and docs/pushing.md quote (ignored: ≈ 1 min on
 /// two cores). Per formulation and chair (empty 11.8 kg with a 0.15 rad/s turn, occupied 79.4 kg
 /// with 0.18 rad/s; the `experiments` profile: a 0.2 m/s step at 1 s, the turn at 10 s, a stop at
 /// 20 s, a reverse turn at 0.3 m/s from 24 s), seeds 1–12 and 21: how many runs stay within 10 %
 /// of the true mass sooner than the paper (13.4 s empty, 10.2 s occupied), the median of that
 /// time (a run still leaving the band after 29 s counts as never), and the mean steady error
 /// (mean |m̂ − m| from 25 s), and the first step's peak speed (the cost of a late first
-/// publication, pushed with φ₀'s 60 kg meanwhile). Asserts what holds for every formulation: no fall, and a mean
-/// steady error below the paper's (1.1 kg empty, 3.2 kg occupied).
+/// publication, pushed with φ₀'s 60 kg meanwhile). Asserts what holds for every formulation: no
+/// fall, and a mean steady error below the paper's (1.1 kg empty, 3.2 kg occupied).
 /// `cargo test --release -p attendant-experiments --test identification_runs identification_statistics -- --ignored --nocapture`
 #[test]
 #[ignore]

@@ -90,11 +90,11 @@ fn the_dead_reckoned_lean_follows_the_body_across_an_imu_gap() {
             "gap at {start_s:.2} s: worst lean error {err_model:.5} rad with the model, {err_rates:.5} at the last rates; \
              worst true lean rate {rate_model:.3} / {rate_rates:.3} rad/s"
         );
-        // measured (nineteenth session, the gap starting from the filtered lean, torque and
-        // acceleration at 3 Hz): 0.0013 / 0.0006 / 0.0034 rad with the model (0.0019 / 0.0033 /
-        // 0.0103 from the last sample at rest, sixteenth session); at cruise there is little torque
-        // change to follow and the two are alike (0.0022 at the last rates), at the turn step
-        // the frontal lean changes under the gap (0.0120)
+        // measured (the gap starting from the filtered lean, torque and acceleration at 3 Hz):
+        // 0.0013 / 0.0006 / 0.0034 rad with the model (0.0019 / 0.0033 / 0.0103 with the gap
+        // starting from the last sample at rest); at cruise there is little torque change to
+        // follow and the two are alike (0.0022 at the last rates), at the turn step the frontal
+        // lean changes under the gap (0.0120)
         assert!(
             err_model < 0.012,
             "gap at {start_s} s: the dead-reckoned lean is {err_model} rad off"
@@ -154,7 +154,7 @@ fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
             worst(g, |x| x.worst_rate_rad_s),
         );
     }
-    // measured (nineteenth session, 3 Hz as shipped): start error RMS 0.00231 → 0.00145 rad
+    // measured (3 Hz as shipped): start error RMS 0.00231 → 0.00145 rad
     // (the IMU's bias is in both), worst error over the gap RMS 0.0235 → 0.0037 rad (max 0.042
     // → 0.0059; 0.0049 at 5 Hz, 0.0085 at 10), worst true lean rate 0.450 → 0.127 rad/s (the
     // suite's limit 0.2 + 0.2)

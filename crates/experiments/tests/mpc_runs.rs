@@ -43,7 +43,7 @@ fn lean_response_fit() {
     // the fit's excitation is the constrained formulation's closed loop with the velocity gains
     // the config was fitted with (feedback 1.0 /s, forward integral 0.5 /s²): the outer loop
     // shapes the lean command's spectrum and a second-order lag does not explain the chair's
-    // reaction, so the fit moves with them — with the thirteenth session's constrained gains
+    // reaction, so the fit moves with them — with the constrained formulation's shipped gains
     // (1.1 /s, 1.5 /s²) it gives ω_n 12.40 rad/s, ζ 0.410, g 1.180 (RMS error 0.189° of
     // 0.468°), printed below (docs/mpc.md)
     let shipped_gains = fit_on
@@ -160,14 +160,14 @@ fn mpc_tracks_the_occupied_step_without_overshoot() {
     assert!(peak[1] <= tuning.lateral_lean_limit_rad + 1e-9);
 }
 
-/// What broke (eighteenth session, `compare --quick`): the MPC turning the occupied chair in
-/// place from rest (config/scenarios/push_turn_in_place, a 0.3 rad/s step) never came within
-/// 90 % of the command in the 8 s window, and held 0.268 rad/s in the 34.6 kg run — its lateral
-/// lean at the 0.006 rad bound the whole turn. With the orbit feed-forward the quasi-static
-/// formulations run (`orbit_feedforward_below_m_s = 0.1`: the ball orbits the rear axle at the
-/// chair's measured yaw rate, capped at the command) it turns the chair (docs/mpc.md). Measured
-/// here, the true chair yaw rate: without the orbit no t90 and 0.257 rad/s held over 6–9 s; with
-/// it t90 2.11 s, overshoot 4.1 %, 0.311 rad/s.
+/// The MPC turning the occupied chair in place from rest (config/scenarios/push_turn_in_place, a
+/// 0.3 rad/s step): without an orbit term it never comes within 90 % of the command in the 8 s
+/// window and holds 0.268 rad/s in the 34.6 kg run (`compare --quick`), its lateral lean at the
+/// 0.006 rad bound the whole turn. With the orbit feed-forward the quasi-static formulations run
+/// (`orbit_feedforward_below_m_s = 0.1`: the ball orbits the rear axle at the chair's measured yaw
+/// rate, capped at the command) it turns the chair (docs/mpc.md). Measured here, the true chair
+/// yaw rate: without the orbit no t90 and 0.257 rad/s held over 6–9 s; with it t90 2.11 s,
+/// overshoot 4.1 %, 0.311 rad/s.
 #[test]
 fn the_mpc_turns_the_occupied_chair_in_place_from_rest() {
     let path = root().join("config/scenarios/push_turn_in_place.toml");

@@ -83,9 +83,9 @@ fn fig6_steering_makes_the_lateral_lean_smaller() {
         "steering must not raise the peak lateral lean: {peak:?}"
     );
     // in the steady curve steering carries most of the turn: 0.198° of lateral lean against
-    // 0.347° without (thirteenth session; 0.044° / 0.368° with the heading reference jumping to
-    // the axle's bearing each tick: the filtered reference trails the bearing in a steady curve
-    // and the lateral lean takes up the misalignment, docs/pushing.md)
+    // 0.347° without (the filtered heading reference trails the bearing in a steady curve and the
+    // lateral lean takes up the misalignment: 0.044° / 0.368° with a reference jumping to the
+    // axle's bearing each tick; docs/pushing.md)
     assert!(
         mean[0] < 0.7 * mean[1],
         "steering must reduce the lateral lean in the curve: {mean:?}"
@@ -119,16 +119,13 @@ fn the_robot_never_falls_in_the_papers_experiments() {
         let v = r.ours.expect("value");
         assert!((v - 0.45).abs() < 0.0225, "{}: {v}", r.formulation);
     }
-    // regression: the quasi-static formulations turned the 34.6 kg chair in place at only
-    // 0.221 of 0.3 rad/s, and overshot the occupied 0.18 rad/s step by 73–74 %; with the sixth
-    // session's yaw loop (orbit feed-forward on the measured yaw rate, β held below 0.1 m/s,
-    // yaw conditional integration, yaw gains 1.0 / 1.0; docs/pushing.md) 0.287 rad/s and 55 %.
-    // Then the one yaw integral learned at speed (where the chair turned at 0.337 rad/s for the
-    // 0.3 commanded) held the turn in place below 0.29; with the seventh session's two
-    // integrals (in place / at speed) 0.319 and 0.297 rad/s. With β kept within 1° of the chair
-    // (`steering.lead_limit_deg`, eighth session) the turn at speed runs at 0.325 (the bound
-    // below 0.025 → 0.03) while the occupied yaw step's overshoot fell from 55 to 11 % (its
-    // bound 65 → 20 %) and Fig. 5's x mismatch from 3.9 to 1.9 cm
+    // regression: the quasi-static formulations' yaw loop (orbit feed-forward on the measured yaw
+    // rate, β held below 0.1 m/s, yaw conditional integration, one yaw integral turning in place
+    // and one at speed) with β kept within 1° of the chair (`steering.lead_limit_deg`) turns the
+    // 34.6 kg chair in place above 0.29 of 0.3 rad/s, holds the 0.3 rad/s turn at 0.45 m/s within
+    // 0.03 rad/s and keeps the occupied 0.18 rad/s step's overshoot below 20 % (measured in
+    // docs/experiments.md); without the yaw loop they turned in place at 0.221 rad/s and overshot
+    // the step by 73–74 %
     for r in rows
         .iter()
         .filter(|r| r.formulation == "baseline" || r.formulation == "constrained")
@@ -157,12 +154,12 @@ fn the_robot_never_falls_in_the_papers_experiments() {
             );
         }
     }
-    // regression: the MPC's body turned with its own lateral sway — its heading reference
-    // jumped each tick to the axle's bearing, which the ball's non-minimum-phase swing moves by
-    // degrees when the lateral lean changes, and the hand targets turn with the reference. The
-    // occupied yaw step overshot by 28 %, Fig. 5's x mismatch was 1.6 cm, turning in place ran
-    // at 0.231 rad/s; with the bearing closed over τ = 1 s within ±3° (ninth session) 8 %,
-    // 0.8 cm and 0.263 rad/s (docs/pushing.md)
+    // regression: a heading reference that jumps each tick to the axle's bearing turns the MPC's
+    // body with its own lateral sway — the ball's non-minimum-phase swing moves the bearing by
+    // degrees when the lateral lean changes, and the hand targets turn with the reference (the
+    // occupied yaw step overshot by 28 %, Fig. 5's x mismatch was 1.6 cm, turning in place ran at
+    // 0.231 rad/s). With the bearing closed over τ = 1 s within ±3° the MPC keeps the bounds below
+    // (docs/pushing.md; measured in docs/experiments.md)
     let mut checked = 0;
     for r in rows.iter().filter(|r| r.formulation == "mpc") {
         let v = r.ours;

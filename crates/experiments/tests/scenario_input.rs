@@ -249,12 +249,11 @@ fn an_interval_mean_wrench_window_must_span_one_pushing_tick() {
     }
 }
 
-/// Regression (eleventh session): the simulator placed the robot 0.38 m behind the handles
-/// whatever the pushing controller's `standoff_axle_m` said (0.50 m = 0.38 + the chair's
-/// 0.12 m handle offset only by convention), so a controller configured to stand elsewhere
-/// started with its hand targets off the handles. The runner now starts the robot where its
-/// controller stands: the chair's axle `standoff_axle_m` ahead of the ball, and the targets of
-/// the first ticks on the hands.
+/// The runner starts the robot where its controller stands: the chair's axle `standoff_axle_m`
+/// ahead of the ball, and the targets of the first ticks on the hands. Regression: a simulator
+/// that places the robot 0.38 m behind the handles whatever the pushing controller's
+/// `standoff_axle_m` says (0.50 m = 0.38 + the chair's 0.12 m handle offset only by convention)
+/// starts a controller configured to stand elsewhere with its hand targets off the handles.
 #[test]
 fn regression_the_robot_started_at_the_simulators_standoff_not_its_controllers() {
     use attendant_experiments::runner::{Runner, sim_config_for};

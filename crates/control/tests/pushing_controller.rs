@@ -1490,7 +1490,8 @@ fn the_paper_formulation_refuses_every_addition() {
     let (c, _) = controller(FormulationKind::Paper, SolverKind::ClosedForm);
     let good = *c.config();
     good.validate().expect("shipped paper config");
-    let cases: [(&str, fn(&mut PushingControllerConfig)); 15] = [
+    type TurnOn = fn(&mut PushingControllerConfig);
+    let cases: [(&str, TurnOn); 15] = [
         ("velocity_feedback_per_s", |c| {
             c.velocity_feedback_per_s = [1.0, 0.0]
         }),

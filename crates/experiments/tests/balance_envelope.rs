@@ -128,8 +128,12 @@ fn a_floor_change_beyond_the_models_range_is_refused() {
         }];
         let err = Scenario::from_file(file, &sc.path, &sc.root)
             .err()
-            .unwrap_or_else(|| panic!("accepted at {at_s} s ×{scale}"));
-        assert!(err.to_string().contains("disturbances[0]"), "{err}");
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("disturbances[0]"),
+            "at {at_s} s ×{scale}: accepted, or another error: {err}"
+        );
     }
     // a plausible one (carpet: ×3) loads
     let mut file = sc.file.clone();

@@ -25,7 +25,7 @@ fn seed_ranges_parse_inclusive_half_open_named_and_single() {
     assert_eq!(HELD_OUT_SEEDS.len(), 1000);
     assert_eq!(DEV_SEEDS.len(), 1000);
     // the two ranges do not overlap
-    assert!(DEV_SEEDS.last < HELD_OUT_SEEDS.first);
+    const { assert!(DEV_SEEDS.last < HELD_OUT_SEEDS.first) };
     assert_eq!(p("5..=9").map(|r| r.len()), Ok(5));
     assert_eq!(p("5..9").map(|r| r.len()), Ok(4));
     assert_eq!(p("1_000_001..=1_000_010").map(|r| r.first), Ok(1_000_001));
@@ -61,8 +61,13 @@ fn wide_draws_cover_loads_floors_events_and_commands_beyond_the_envelope() {
                 2
             }
             [Disturbance::LoadChange { .. }] => 3,
-            other => panic!("seed {seed}: unexpected events {other:?}"),
+            _ => 4,
         };
+        assert!(
+            kind < 4,
+            "seed {seed}: unexpected events {:?}",
+            sc.file.disturbances
+        );
         events[kind] += 1;
         masses.push(mass);
         // every drawn case is a scenario the runner accepts, its limits lowered where needed

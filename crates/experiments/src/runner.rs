@@ -187,18 +187,15 @@ pub fn balance_envelope(
         }
         None => (0.0, 0.0, 0.0),
     };
-    let (lean_limit_rad, lean_rate_limit_rad_s, turn_radius_m) = match &sc.pushing {
-        Some(p) if sc.wheelchair.is_some() => (
-            p.tuning.lean_limit_rad,
-            p.tuning.lean_rate_limit_rad_s,
-            p.standoff_axle_m,
-        ),
+    let (lean_limit_rad, lean_rate_limit_rad_s) = match &sc.pushing {
+        Some(p) if sc.wheelchair.is_some() => {
+            (p.tuning.lean_limit_rad, p.tuning.lean_rate_limit_rad_s)
+        }
         _ => {
             let (_, per_accel) = model.lean_sensitivities();
             (
                 sc.lowlevel.balance.lean_limit_rad,
                 per_accel * sc.file.command_limits.max_jerk_m_s3,
-                0.0,
             )
         }
     };
@@ -209,16 +206,25 @@ pub fn balance_envelope(
         load_mass_kg,
         load_coulomb_n,
         load_viscous_n_s_per_m,
-        turn_radius_m,
+        turn_radius_m: turn_radius_m(sc),
     }))
+}
+
+/// The radius the ball swings on while the chair turns: the pushing standoff behind the rear
+/// axle when the robot pushes a chair, 0 (turning on the spot) otherwise, m.
+fn turn_radius_m(sc: &Scenario) -> f64 {
+    match (&sc.pushing, &sc.wheelchair) {
+        (Some(p), Some(_)) => p.standoff_axle_m,
+        _ => 0.0,
+    }
 }
 
 impl Runner {
     /// Sets up plant and controllers for a scenario ([`sim_config_for`] places the robot).
     /// Command limits outside the robot's [`balance_envelope`] with this chair are lowered to
     /// it ([`limit_to_envelope`]; [`RunSummary::envelope_limited`] says so and
-    /// [`Runner::command_limits`] gives what is applied): a robot commanded beyond it falls (a
-    /// 1 m/s limit toppled it within 2.5 s). A load the lean limit cannot move at all is refused.
+    /// [`Runner::command_limits`] gives what is applied): a robot commanded beyond it falls. A
+    /// load the lean limit cannot move at all is refused.
     pub fn new(sc: &Scenario) -> Result<Self, ScenarioError> {
         let command_rate_hz = sc.pushing.as_ref().map_or(COMMAND_RATE_HZ, |p| p.rate_hz);
         let sim_cfg = sim_config_for(sc);
@@ -255,12 +261,8 @@ impl Runner {
             setpoint.ee[s].position_h_m = low.arms_mut()[s].ee_position_h_m(&body0, &posture[s]);
         }
         let envelope = balance_envelope(sc, &posture)?;
-        let turn_radius_m = match (&sc.pushing, &sc.wheelchair) {
-            (Some(p), Some(_)) => p.standoff_axle_m,
-            _ => 0.0,
-        };
         let (command_limits, envelope_limited) =
-            limit_to_envelope(&sc.file.command_limits, &envelope, turn_radius_m);
+            limit_to_envelope(&sc.file.command_limits, &envelope, turn_radius_m(sc));
         if envelope.max_accel_m_s2 <= 0.0 || envelope.max_speed_m_s <= 0.0 {
             return Err(ScenarioError::Invalid {
                 path: sc.path.clone(),

@@ -160,16 +160,7 @@ pub fn draw(
         });
     };
     let mut cfg = chair.config().clone();
-    let g = &mut cfg.geometry;
-    for v in [
-        &mut g.rear_track_m,
-        &mut g.handle_spacing_m,
-        &mut g.handle_offset_m,
-        &mut g.wheelbase_m,
-        &mut g.caster_track_m,
-    ] {
-        *v *= rng.random_range(0.8..1.2);
-    }
+    scale_geometry(&mut cfg.geometry, &mut rng);
     // payload on the empty chair, offset ±0.15 m from the chair's own CoM (x is measured forward
     // from the rear axle and must stay inside the wheelbase; y inside the rear track)
     let empty_kg = cfg.mass.total_mass_kg;
@@ -193,14 +184,7 @@ pub fn draw(
         cfg.geometry.rear_track_m,
         cfg.geometry.handle_offset_m,
         cfg.geometry.wheelbase_m,
-        segments
-            .iter()
-            .map(|s| format!(
-                "{:.1} s: {:.2} m/s {:.2} rad/s (ramp {:.1} s)",
-                s.from_s, s.v_m_s, s.omega_rad_s, s.ramp_s
-            ))
-            .collect::<Vec<_>>()
-            .join(", ")
+        describe_segments(&segments)
     );
     cfg.name = format!("suite_{seed}");
     let model =
@@ -218,58 +202,98 @@ pub fn draw(
             description,
         });
     }
-    // perturbations: sensor noise ×1–3, one push on the body and one on the chair (0–100 N,
-    // 0.1–0.5 s, any horizontal direction), one drop-out of one sensor (20–200 ms)
+    let perturbations = add_perturbations(&mut sc, &mut rng, 7.0);
+    let description = format!("{description}; {perturbations}");
+    Ok(Case {
+        seed,
+        scenario: sc,
+        description,
+    })
+}
+
+/// Scales each of the chair's dimensions by ×0.8–1.2.
+fn scale_geometry(g: &mut attendant_model::wheelchair::WheelchairGeometry, rng: &mut ChaCha8Rng) {
+    for v in [
+        &mut g.rear_track_m,
+        &mut g.handle_spacing_m,
+        &mut g.handle_offset_m,
+        &mut g.wheelbase_m,
+        &mut g.caster_track_m,
+    ] {
+        *v *= rng.random_range(0.8..1.2);
+    }
+}
+
+/// The command segments as text, for a case's description.
+fn describe_segments(segments: &[Segment]) -> String {
+    segments
+        .iter()
+        .map(|s| {
+            format!(
+                "{:.1} s: {:.2} m/s {:.2} rad/s (ramp {:.1} s)",
+                s.from_s, s.v_m_s, s.omega_rad_s, s.ramp_s
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The perturbations of a case: sensor noise ×1–3, a shove on the body (0.6–1.3 m up) and one
+/// on the chair (0–100 N in any horizontal direction, 0.1–0.5 s, starting 1.5 s to
+/// `latest_start_s`), and a 20–200 ms drop-out of one sensor in the same window; appended to the
+/// scenario's disturbances, the drop-out replacing its faults. Returns their description.
+fn add_perturbations(sc: &mut Scenario, rng: &mut ChaCha8Rng, latest_start_s: f64) -> String {
     let noise = rng.random_range(1.0..3.0);
     sc.sim.sensors.noise_scale *= noise;
-    let push = |rng: &mut ChaCha8Rng| {
+    let shove = |rng: &mut ChaCha8Rng| {
         let f = rng.random_range(0.0..100.0);
         let a = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
         (
-            rng.random_range(1.5..7.0),
+            rng.random_range(1.5..latest_start_s),
             rng.random_range(0.1..0.5),
             [f * a.cos(), f * a.sin()],
         )
     };
-    let (bs, bd, bf) = push(&mut rng);
-    let (cs, cd, cf) = push(&mut rng);
+    let (bs, bd, bf) = shove(rng);
+    let (cs, cd, cf) = shove(rng);
     let body_height_m = rng.random_range(0.6..1.3);
-    sc.file.disturbances = vec![
-        attendant_sim::Disturbance::BodyPush {
+    sc.file
+        .disturbances
+        .push(attendant_sim::Disturbance::BodyPush {
             start_s: bs,
             duration_s: bd,
             force_i_n: [bf[0], bf[1], 0.0],
             height_m: body_height_m,
-        },
-        attendant_sim::Disturbance::ChairPush {
+        });
+    sc.file
+        .disturbances
+        .push(attendant_sim::Disturbance::ChairPush {
             start_s: cs,
             duration_s: cd,
             force_w_n: cf,
-        },
-    ];
+        });
     let sensor = match rng.random_range(0..4) {
         0 => attendant_sim::sensors::SensorKind::Imu,
         1 => attendant_sim::sensors::SensorKind::BallEncoders,
         2 => attendant_sim::sensors::SensorKind::Arms,
         _ => attendant_sim::sensors::SensorKind::Tracker,
     };
-    let (ds, dd) = (rng.random_range(1.5..7.0), rng.random_range(0.02..0.2));
+    let (ds, dd) = (
+        rng.random_range(1.5..latest_start_s),
+        rng.random_range(0.02..0.2),
+    );
     sc.file.faults = vec![attendant_sim::Fault::Dropout {
         sensor,
         start_s: ds,
         duration_s: dd,
     }];
-    let description = format!(
-        "{description}; noise ×{noise:.2}; body push {:.0} N for {bd:.2} s at {bs:.2} s, {body_height_m:.2} m up; \
-         chair push {:.0} N for {cd:.2} s at {cs:.2} s; {sensor:?} drop-out {dd:.3} s at {ds:.2} s",
+    format!(
+        "noise ×{noise:.2}; body shove {:.0} N for {bd:.2} s at {bs:.2} s, {body_height_m:.2} m \
+         up; chair shove {:.0} N for {cd:.2} s at {cs:.2} s; {sensor:?} drop-out {dd:.3} s at \
+         {ds:.2} s",
         bf[0].hypot(bf[1]),
         cf[0].hypot(cf[1]),
-    );
-    Ok(Case {
-        seed,
-        scenario: sc,
-        description,
-    })
+    )
 }
 
 /// Runs a case and checks every pushing tick against the configured limits.
@@ -617,16 +641,7 @@ pub fn draw_wide(
     };
     let g_m_s2 = sc.robot.config.gravity_m_s2;
     let mut cfg = chair.config().clone();
-    let g = &mut cfg.geometry;
-    for v in [
-        &mut g.rear_track_m,
-        &mut g.handle_spacing_m,
-        &mut g.handle_offset_m,
-        &mut g.wheelbase_m,
-        &mut g.caster_track_m,
-    ] {
-        *v *= rng.random_range(0.8..1.2);
-    }
+    scale_geometry(&mut cfg.geometry, &mut rng);
     let empty = cfg.mass;
     let payload_kg = rng.random_range(0.0..150.0);
     let wb = cfg.geometry.wheelbase_m;
@@ -691,60 +706,11 @@ pub fn draw_wide(
         limits.max_speed_m_s,
         limits.max_yaw_rate_rad_s,
         limits.max_accel_m_s2,
-        segments
-            .iter()
-            .map(|s| format!(
-                "{:.1} s: {:.2} m/s {:.2} rad/s (ramp {:.1} s)",
-                s.from_s, s.v_m_s, s.omega_rad_s, s.ramp_s
-            ))
-            .collect::<Vec<_>>()
-            .join(", ")
+        describe_segments(&segments)
     );
     if perturb {
-        let noise = rng.random_range(1.0..3.0);
-        sc.sim.sensors.noise_scale *= noise;
-        let shove = |rng: &mut ChaCha8Rng| {
-            let f = rng.random_range(0.0..100.0);
-            let a = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-            (
-                rng.random_range(1.5..9.0),
-                rng.random_range(0.1..0.5),
-                [f * a.cos(), f * a.sin()],
-            )
-        };
-        let (bs, bd, bf) = shove(&mut rng);
-        let (cs, cd, cf) = shove(&mut rng);
-        let body_height_m = rng.random_range(0.6..1.3);
-        sc.file.disturbances.push(Disturbance::BodyPush {
-            start_s: bs,
-            duration_s: bd,
-            force_i_n: [bf[0], bf[1], 0.0],
-            height_m: body_height_m,
-        });
-        sc.file.disturbances.push(Disturbance::ChairPush {
-            start_s: cs,
-            duration_s: cd,
-            force_w_n: cf,
-        });
-        let sensor = match rng.random_range(0..4) {
-            0 => attendant_sim::sensors::SensorKind::Imu,
-            1 => attendant_sim::sensors::SensorKind::BallEncoders,
-            2 => attendant_sim::sensors::SensorKind::Arms,
-            _ => attendant_sim::sensors::SensorKind::Tracker,
-        };
-        let (ds, dd) = (rng.random_range(1.5..9.0), rng.random_range(0.02..0.2));
-        sc.file.faults = vec![attendant_sim::Fault::Dropout {
-            sensor,
-            start_s: ds,
-            duration_s: dd,
-        }];
-        description = format!(
-            "{description}; noise ×{noise:.2}; body shove {:.0} N for {bd:.2} s at {bs:.2} s, \
-             {body_height_m:.2} m up; chair shove {:.0} N for {cd:.2} s at {cs:.2} s; {sensor:?} \
-             drop-out {dd:.3} s at {ds:.2} s",
-            bf[0].hypot(bf[1]),
-            cf[0].hypot(cf[1]),
-        );
+        let perturbations = add_perturbations(&mut sc, &mut rng, 9.0);
+        description = format!("{description}; {perturbations}");
     }
     Ok(Case {
         seed,

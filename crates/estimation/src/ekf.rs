@@ -165,6 +165,9 @@ pub struct WheelchairEkfConfig {
     /// Coulomb rolling resistance (our extension; off by default).
     #[serde(default)]
     pub coulomb: CoulombConfig,
+    /// Detection of a sudden load change (our extension; `None`: off).
+    #[serde(default)]
+    pub load_change: Option<LoadChangeConfig>,
 
     /// Input plausibility limits.
     pub limits: InputLimits,
@@ -218,6 +221,7 @@ impl Default for WheelchairEkfConfig {
             parameter_update_fraction: default_parameter_update_fraction(),
             partial_update_above_mass_relative_std: default_partial_update_above(),
             coulomb: CoulombConfig::default(),
+            load_change: None,
             limits: InputLimits::default(),
         }
     }
@@ -282,6 +286,9 @@ impl WheelchairEkfConfig {
             self.partial_update_above_mass_relative_std,
         )?;
         self.coulomb.validate()?;
+        if let Some(l) = &self.load_change {
+            l.validate()?;
+        }
 
         if self.max_consecutive_rejections == 0 {
             return Err(FieldError::new(
@@ -301,6 +308,33 @@ impl WheelchairEkfConfig {
             ));
         }
         self.limits.validate("limits")
+    }
+}
+
+/// Detection of a sudden load change — a person sitting down in the chair or standing up from
+/// it — by a two-sided CUSUM (Page's test) on the forward-speed innovation normalized by its
+/// predicted standard deviation, `z = ν_v / √S_vv`:
+/// `g⁺ ← max(0, g⁺ + z − k)`, `g⁻ ← max(0, g⁻ − z − k)`, alarm when either exceeds h. With the
+/// parameters right, z is zero-mean with unit variance; a wrong mass biases it whenever the
+/// chair is pushed (the model expects the old load's acceleration). On the alarm the covariance
+/// of φ and φ_c returns to the prior (their cross-covariances with the pose and speeds are
+/// cleared), so the filter identifies the new load from the next pushes, and the publication
+/// gate holds the last published parameters until it has (docs/estimation.md "Load changes").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadChangeConfig {
+    /// k: the bias of z, in its standard deviations, that accumulates nothing (Page's test is
+    /// quickest for a shift of 2k; typical 0.25–1).
+    pub drift_sigma: f64,
+    /// h: the alarm threshold of the cumulative sums, in standard deviations of z (typical
+    /// 10–50: larger is fewer false alarms, later detection).
+    pub threshold_sigma: f64,
+}
+
+impl LoadChangeConfig {
+    fn validate(&self) -> Result<(), FieldError> {
+        positive("load_change.drift_sigma", self.drift_sigma)?;
+        positive("load_change.threshold_sigma", self.threshold_sigma)
     }
 }
 
@@ -350,6 +384,10 @@ pub struct EkfOutput {
     /// Identified Coulomb rolling-resistance coefficient c_rr = φ_c/m (0 unless
     /// `coulomb.enabled`), dimensionless.
     pub rolling_resistance_coeff: f64,
+    /// Load changes detected since the filter was built ([`LoadChangeConfig`]).
+    pub load_changes: u32,
+    /// The larger of the load-change detector's cumulative sums [g⁺, g⁻] now, σ (0 when off).
+    pub load_change_statistic: f64,
     /// What happened.
     pub status: EkfStatus,
 }
@@ -386,6 +424,10 @@ pub struct WheelchairEkf {
     initialized: bool,
     pending_dt_s: f64,
     rejections: u32,
+    /// The load-change detector's cumulative sums [g⁺, g⁻], σ.
+    cusum: [f64; 2],
+    /// Load changes detected.
+    load_changes: u32,
     last: EkfOutput,
 }
 
@@ -538,6 +580,8 @@ impl WheelchairEkf {
             initialized: false,
             pending_dt_s: 0.0,
             rejections: 0,
+            cusum: [0.0; 2],
+            load_changes: 0,
             last: EkfOutput::default(),
         };
         ekf.last = ekf.output(
@@ -600,6 +644,8 @@ impl WheelchairEkf {
             } else {
                 0.0
             },
+            load_changes: self.load_changes,
+            load_change_statistic: self.cusum[0].max(self.cusum[1]),
             status,
         }
     }
@@ -663,6 +709,29 @@ impl WheelchairEkf {
             for k in 5..EKF_STATE_DIM {
                 self.p[(r, k)] *= c;
             }
+        }
+    }
+
+    /// A detected load change: φ and φ_c back to the prior φ₀ (nothing is known of the new
+    /// load), their covariance to the prior's, uncorrelated with the pose and speeds.
+    fn reset_parameter_covariance(&mut self) {
+        for k in 0..5 {
+            self.x[5 + k] = self.cfg.initial_parameters[k];
+        }
+        if self.cfg.coulomb.enabled {
+            self.x[COULOMB_INDEX] = self.cfg.coulomb.initial_kg;
+        }
+        for r in 5..EKF_STATE_DIM {
+            for k in 0..EKF_STATE_DIM {
+                self.p[(r, k)] = 0.0;
+                self.p[(k, r)] = 0.0;
+            }
+        }
+        for k in 0..5 {
+            self.p[(5 + k, 5 + k)] = self.cfg.initial_parameter_std[k].powi(2);
+        }
+        if self.cfg.coulomb.enabled {
+            self.p[(COULOMB_INDEX, COULOMB_INDEX)] = self.cfg.coulomb.initial_std_kg.powi(2);
         }
     }
 
@@ -811,6 +880,26 @@ impl WheelchairEkf {
             );
         }
         self.rejections = 0;
+        // a change of load is a change from a known one: while φ is still being identified its
+        // innovations are biased anyway, and the filter is learning the load already
+        let converged_load = mass_relative_std(self.x[5], self.p[(5, 5)])
+            <= self.cfg.partial_update_above_mass_relative_std;
+        // ... and only while the chair rolls: near standstill the wheels stick and the casters
+        // swivel, which the smoothed Coulomb sign does not describe (from 3ε on, tanh is
+        // within 0.5 % of ±1)
+        let rolling = self.x[3].abs() >= 3.0 * self.cfg.coulomb.smoothing_m_s;
+        if !(converged_load && rolling) {
+            self.cusum = [0.0; 2];
+        } else if let Some(lc) = self.cfg.load_change {
+            let z = nu[3] / s[(3, 3)].sqrt();
+            self.cusum[0] = (self.cusum[0] + z - lc.drift_sigma).max(0.0);
+            self.cusum[1] = (self.cusum[1] - z - lc.drift_sigma).max(0.0);
+            if self.cusum[0].max(self.cusum[1]) > lc.threshold_sigma {
+                self.cusum = [0.0; 2];
+                self.load_changes = self.load_changes.saturating_add(1);
+                self.reset_parameter_covariance();
+            }
+        }
         let pht: SMatrix<f64, EKF_STATE_DIM, 5> =
             self.p.fixed_view::<EKF_STATE_DIM, 5>(0, 0).into_owned();
         // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ

@@ -174,7 +174,18 @@ pub struct ChairIdentification {
     history_len: usize,
     /// The mass the controller has: the last published, φ₀'s before, kg.
     controller_mass_kg: f64,
+    /// Load changes the EKF had detected by the last tick.
+    seen_load_changes: u32,
+    /// A load change was detected and the regular gate has not published since: the
+    /// controller's parameters describe the old load.
+    stale: bool,
 }
+
+/// After a detected load change the controller's parameters describe the old load; an estimate
+/// that puts the controller's mass outside its 2σ (95 %) band is published although it has
+/// not passed the regular gate: it is the better of the two, and pushing the new load with it
+/// gives the motion that identifies it.
+const STALE_REJECTION_SIGMA: f64 = 2.0;
 
 impl ChairIdentification {
     /// Builds the pipeline: `posture_rad` is the arms' grasping posture [left, right] (each
@@ -210,6 +221,8 @@ impl ChairIdentification {
             history_head: 0,
             history_len: 0,
             controller_mass_kg: initial[0],
+            seen_load_changes: 0,
+            stale: false,
             last: IdentificationOutput {
                 wrench_w: [0.0; 2],
                 wrench_degraded: false,
@@ -300,17 +313,27 @@ impl ChairIdentification {
         let (phi, rel_std) = match &mut self.estimator {
             Estimator::Ekf(e) => {
                 let o = e.step(&input, dt_s);
+                if o.load_changes > self.seen_load_changes {
+                    self.seen_load_changes = o.load_changes;
+                    self.stale = true;
+                }
                 (o.parameters.phi, o.mass_relative_std())
             }
             Estimator::Rls(r) => (r.step(&input, dt_s).parameters.phi, 0.0),
         };
         let estimate = InertialParameters::from_vector(&Vector5::from(phi));
-        let open = self
+        let regular = self
             .cfg
             .publication_open(rel_std, estimate.mass_kg, self.controller_mass_kg);
-        let published = (open && estimate.is_physical()).then_some(estimate);
+        let rejects_stale = self.stale
+            && (estimate.mass_kg - self.controller_mass_kg).abs()
+                > STALE_REJECTION_SIGMA * rel_std * estimate.mass_kg;
+        let published = ((regular || rejects_stale) && estimate.is_physical()).then_some(estimate);
         if let Some(p) = published {
             self.controller_mass_kg = p.mass_kg;
+            if regular {
+                self.stale = false;
+            }
         }
         self.last = IdentificationOutput {
             wrench_w: [g[0], g[1]],

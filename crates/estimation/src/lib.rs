@@ -23,7 +23,9 @@ pub mod rls;
 pub mod wrench;
 
 pub use chair::{ChairInput, InputLimits, TrackerNoise, WrenchSampling};
-pub use ekf::{EkfOutput, EkfStatus, Integrator, WheelchairEkf, WheelchairEkfConfig};
+pub use ekf::{
+    EkfOutput, EkfStatus, Integrator, LoadChangeConfig, WheelchairEkf, WheelchairEkfConfig,
+};
 pub use error::EstimationError;
 pub use identification::{
     ChairEstimatorKind, ChairIdentification, IdentificationConfig, IdentificationOutput,

@@ -276,6 +276,12 @@ fn run(
             summary.applied_max_accel_m_s2
         );
     }
+    if summary.load_changes_detected > 0 {
+        println!(
+            "  load changes detected by the EKF: {} (docs/estimation.md §2.11)",
+            summary.load_changes_detected
+        );
+    }
     match summary.fell_at_s {
         Some(t) => println!(
             "  FELL at {t:.3} s (run stopped there), non-finite commands: {}",

@@ -61,6 +61,8 @@ pub struct RunSummary {
     pub applied_max_accel_m_s2: f64,
     /// Ticks whose actuator command contained a non-finite value (must be 0).
     pub non_finite_commands: u64,
+    /// Load changes the EKF detected (docs/estimation.md §2.11; 0 without the EKF).
+    pub load_changes_detected: u32,
 }
 
 /// The closed loop of one scenario.
@@ -545,6 +547,9 @@ impl Runner {
                 b.yaw_rate_rad_s = self.shaped.omega_rad_s;
                 b.yaw_rad += self.shaped.omega_rad_s * dt;
             }
+        }
+        if let Some(o) = self.identification.as_ref().and_then(|id| id.ekf_output()) {
+            self.summary.load_changes_detected = o.load_changes;
         }
         let (cmd, report) = self.low.step(&frame, &self.setpoint);
         if !cmd.is_finite() {

@@ -97,6 +97,10 @@ enum Command {
         /// every one but `paper`, the paper's law without additions).
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
+        /// The controllers' chair parameters: `truth` (the starting chair's, kept through load
+        /// and floor changes) or `ekf` (identified online from φ₀, load changes detected).
+        #[arg(long, value_enum, default_value = "truth")]
+        parameters: SuiteParametersArg,
         /// Output directory (suite.json, table.txt).
         #[arg(long, default_value = "out/suite")]
         out: PathBuf,
@@ -122,6 +126,12 @@ enum DrawsArg {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
+enum SuiteParametersArg {
+    Truth,
+    Ekf,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
 enum Params {
     Truth,
     Initial,
@@ -140,9 +150,21 @@ fn main() -> Result<()> {
             threads,
             draws,
             only,
+            parameters,
             out,
             quiet,
-        } => suite(seeds, perturb, threads, draws, &only, &out, quiet),
+        } => suite(
+            seeds,
+            SuiteCli {
+                perturb,
+                threads,
+                draws,
+                parameters,
+            },
+            &only,
+            &out,
+            quiet,
+        ),
         Command::Compare {
             out,
             quick,
@@ -340,15 +362,27 @@ fn experiments(out: &Path, parameters: Params) -> Result<()> {
     Ok(())
 }
 
-fn suite(
-    seeds: attendant_experiments::suite::SeedRange,
+/// The suite's case options from the command line.
+struct SuiteCli {
     perturb: bool,
     threads: Option<usize>,
     draws: DrawsArg,
+    parameters: SuiteParametersArg,
+}
+
+fn suite(
+    seeds: attendant_experiments::suite::SeedRange,
+    cli: SuiteCli,
     only: &[String],
     out: &Path,
     quiet: bool,
 ) -> Result<()> {
+    let SuiteCli {
+        perturb,
+        threads,
+        draws,
+        parameters,
+    } = cli;
     use attendant_experiments::paper::Variant;
     use attendant_experiments::suite::{self, Draws, SuiteOptions, Tolerances};
     let root = attendant_experiments::scenario::find_root(&std::env::current_dir()?);
@@ -379,6 +413,10 @@ fn suite(
         perturb,
         threads,
         tolerances: Tolerances::default(),
+        parameters: match parameters {
+            SuiteParametersArg::Truth => attendant_experiments::scenario::ParameterSource::Truth,
+            SuiteParametersArg::Ekf => attendant_experiments::scenario::ParameterSource::Ekf,
+        },
     };
     let total = seeds.len() * variants.len() as u64;
     let bar = if quiet {

@@ -730,6 +730,43 @@ pub struct SuiteOptions {
     pub threads: usize,
     /// The checks' tolerances.
     pub tolerances: Tolerances,
+    /// Where the controller's chair parameters come from: `Truth` (the starting chair's, kept
+    /// through a load change or a floor change) or `Ekf` / `Rls` (identified online from φ₀,
+    /// `config/controller/identification.toml`).
+    pub parameters: ParameterSource,
+}
+
+/// Sets where `sc`'s controller gets its chair parameters (the identification config is the
+/// shipped one, completed with the drawn chair's rear track).
+pub fn with_parameters(
+    sc: &mut Scenario,
+    parameters: ParameterSource,
+) -> Result<(), ScenarioError> {
+    use attendant_estimation::identification::ChairEstimatorKind;
+    sc.file.parameters = parameters;
+    let kind = match parameters {
+        ParameterSource::Ekf => Some(ChairEstimatorKind::Ekf),
+        ParameterSource::Rls => Some(ChairEstimatorKind::Rls),
+        ParameterSource::Truth | ParameterSource::Initial => None,
+    };
+    sc.identification = match (kind, &sc.wheelchair) {
+        (Some(kind), Some(chair)) => {
+            let ip = sc.root.join(crate::scenario::DEFAULT_IDENTIFICATION);
+            let text = std::fs::read_to_string(&ip).map_err(|source| ScenarioError::Io {
+                path: ip.clone(),
+                source,
+            })?;
+            Some(crate::scenario::parse_identification(
+                &text,
+                &ip,
+                kind,
+                chair.config().geometry.rear_track_m,
+                sc.robot.config.gravity_m_s2,
+            )?)
+        }
+        _ => None,
+    };
+    Ok(())
 }
 
 /// Runs the seeds of `seeds` for one formulation on `threads` threads; results in seed order.
@@ -743,7 +780,10 @@ pub fn run_seeds(
 ) -> Result<Vec<(Case, CaseResult)>, ScenarioError> {
     let threads = options.threads.clamp(1, 64) as u64;
     let one = |seed: u64| -> Result<(Case, CaseResult), ScenarioError> {
-        let case = draw_from(options.draws, template, variant, seed, options.perturb)?;
+        let mut case = draw_from(options.draws, template, variant, seed, options.perturb)?;
+        if options.parameters != ParameterSource::Truth {
+            with_parameters(&mut case.scenario, options.parameters)?;
+        }
         let r = run(&case, options.tolerances)?;
         progress();
         Ok((case, r))
@@ -830,6 +870,8 @@ pub struct SuiteReport {
     pub draws: Draws,
     /// Whether the cases were perturbed.
     pub perturb: bool,
+    /// Where the controllers' chair parameters came from.
+    pub parameters: ParameterSource,
     /// One per formulation.
     pub formulations: Vec<FormulationReport>,
 }
@@ -891,7 +933,7 @@ impl SuiteReport {
     pub fn table(&self) -> String {
         use std::fmt::Write as _;
         let mut s = format!(
-            "suite: seeds {}..={} ({} draws, {})\n",
+            "suite: seeds {}..={} ({} draws, {}, parameters {})\n",
             self.seeds.first,
             self.seeds.last,
             match self.draws {
@@ -902,6 +944,12 @@ impl SuiteReport {
                 "perturbed"
             } else {
                 "unperturbed"
+            },
+            match self.parameters {
+                ParameterSource::Truth => "truth at the start",
+                ParameterSource::Initial => "φ₀",
+                ParameterSource::Ekf => "EKF",
+                ParameterSource::Rls => "RLS",
             }
         );
         let _ = writeln!(
@@ -949,6 +997,7 @@ pub fn run_suite(
         seeds,
         draws: options.draws,
         perturb: options.perturb,
+        parameters: options.parameters,
         formulations,
     })
 }

@@ -166,6 +166,7 @@ fn run_seeds(
         perturb,
         threads,
         tolerances: Tolerances::default(),
+        parameters: attendant_experiments::scenario::ParameterSource::Truth,
     };
     let seeds = SeedRange {
         first: 1,

@@ -106,6 +106,7 @@ fn a_dev_sample_through_run_suite_is_the_same_on_one_thread_and_two() {
         perturb: true,
         threads: 1,
         tolerances: Tolerances::default(),
+        parameters: attendant_experiments::scenario::ParameterSource::Truth,
     };
     let one = run_suite(&template, &[Variant::ALL[1]], seeds, &options, &|| ()).expect("suite");
     options.threads = 2;
@@ -118,4 +119,43 @@ fn a_dev_sample_through_run_suite_is_the_same_on_one_thread_and_two() {
     assert!(f.passed <= f.runs && f.achieved_passed <= f.passed);
     assert_eq!(f.failures.len() as u64, f.runs - f.achieved_passed);
     assert!(one.table().contains("constrained"));
+}
+
+/// A payload standing up mid-run under the starting chair's parameters toppled the robot in
+/// the development range (baseline seed 781; MPC seeds 770 and 895: a 94–146 kg payload leaving
+/// the moving chair, the controller pushing, braking and turning the empty chair as if it still
+/// carried it). With the EKF in the loop the change is detected and the chair re-identified
+/// (docs/estimation.md §2.11): none of them falls, and every commanded limit holds.
+#[test]
+fn regression_a_payload_standing_up_under_stale_parameters_toppled_the_robot() {
+    use attendant_experiments::scenario::ParameterSource;
+    use attendant_experiments::suite::{run, with_parameters};
+    let template = template();
+    for (v, seed) in [
+        (Variant::ALL[0], 781),
+        (Variant::ALL[2], 770),
+        (Variant::ALL[2], 895),
+    ] {
+        let mut stale = draw_wide(&template, v, seed, false).expect("case");
+        assert!(
+            stale.description.contains("stands up"),
+            "{seed}: {}",
+            stale.description
+        );
+        let fell_stale = run(&stale, Tolerances::default()).expect("run").fallen;
+        with_parameters(&mut stale.scenario, ParameterSource::Ekf).expect("ekf");
+        let r = run(&stale, Tolerances::default()).expect("run");
+        println!(
+            "{} seed {seed}: fell with the starting parameters {fell_stale}; with the EKF fell {}, passed {}",
+            v.name(),
+            r.fallen,
+            r.passed()
+        );
+        assert!(
+            fell_stale,
+            "{} seed {seed} no longer shows the mechanism",
+            v.name()
+        );
+        assert!(!r.fallen && r.passed(), "{} seed {seed}: {r:?}", v.name());
+    }
 }

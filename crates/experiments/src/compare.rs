@@ -545,6 +545,84 @@ pub struct CompareReport {
     pub motion_filter_cutoff_hz: f64,
     /// One row per scenario × combination, scenario-major.
     pub rows: Vec<CompareRow>,
+    /// The settings in which the formulations' configs differ, as the first scenario runs
+    /// them ([`setting_differences`]): what the rows do not share.
+    pub setting_differences: Vec<SettingDifference>,
+}
+
+/// A configuration value that is not the same in every formulation's pushing config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettingDifference {
+    /// The key, dotted for nested tables (`tuning.lean_rate_limit_rad_s`).
+    pub key: String,
+    /// Per formulation (in run order): its value, `—` where it has none (an addition that is
+    /// off, or a section only one formulation has).
+    pub values: Vec<(String, String)>,
+}
+
+/// The keys whose values differ between `configs` (each formulation once; the solver and its
+/// settings excluded — the combination names them), in key order. The values are the loaded
+/// configs' (serde defaults included), not the files' text.
+pub fn setting_differences(
+    configs: &[(FormulationKind, PushingControllerConfig)],
+) -> Vec<SettingDifference> {
+    fn flatten(
+        prefix: &str,
+        v: &toml::Value,
+        out: &mut std::collections::BTreeMap<String, String>,
+    ) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    flatten(&key, v, out);
+                }
+            }
+            other => {
+                out.insert(prefix.to_string(), other.to_string());
+            }
+        }
+    }
+    let flat: Vec<(FormulationKind, std::collections::BTreeMap<String, String>)> = configs
+        .iter()
+        .map(|(f, c)| {
+            let mut m = std::collections::BTreeMap::new();
+            if let Ok(v) = toml::Value::try_from(c) {
+                flatten("", &v, &mut m);
+            }
+            (*f, m)
+        })
+        .collect();
+    let solver_key =
+        |k: &str| k == "solver" || k.starts_with("clarabel.") || k.starts_with("osqp.");
+    let keys: std::collections::BTreeSet<&String> =
+        flat.iter().flat_map(|(_, m)| m.keys()).collect();
+    keys.into_iter()
+        .filter(|k| !solver_key(k))
+        .filter_map(|k| {
+            let values: Vec<(String, String)> = flat
+                .iter()
+                .map(|(f, m)| {
+                    (
+                        f.name().to_string(),
+                        m.get(k).cloned().unwrap_or_else(|| "—".to_string()),
+                    )
+                })
+                .collect();
+            let first = &values[0].1;
+            values
+                .iter()
+                .any(|(_, v)| v != first)
+                .then(|| SettingDifference {
+                    key: k.clone(),
+                    values,
+                })
+        })
+        .collect()
 }
 
 /// Where the comparison is, for a progress display.
@@ -604,11 +682,23 @@ pub fn run(
             rows.push(row);
         }
     }
+    let mut configs: Vec<(FormulationKind, PushingControllerConfig)> = Vec::new();
+    if let Some(sc) = scenarios.first() {
+        for &c in combinations {
+            if configs.iter().any(|(f, _)| *f == c.formulation) {
+                continue;
+            }
+            if let Some(p) = with_combination(sc, c)?.pushing {
+                configs.push((c.formulation, p));
+            }
+        }
+    }
     Ok(CompareReport {
         quick: options.quick,
         violation_tolerance: VIOLATION_TOLERANCE,
         motion_filter_cutoff_hz: options.motion_filter_cutoff_hz,
         rows,
+        setting_differences: setting_differences(&configs),
     })
 }
 
@@ -996,6 +1086,17 @@ pub fn format_table(report: &CompareReport) -> String {
     }
     if !any_fell {
         out.push_str("no run fell\n");
+    }
+    if let Some(first) = report.setting_differences.first() {
+        let names: Vec<&str> = first.values.iter().map(|(f, _)| f.as_str()).collect();
+        out.push_str(&format!(
+            "settings that differ between the formulations ({}; everything else is shared):\n",
+            names.join(" / ")
+        ));
+        for d in &report.setting_differences {
+            let vals: Vec<&str> = d.values.iter().map(|(_, v)| v.as_str()).collect();
+            out.push_str(&format!("  {}: {}\n", d.key, vals.join(" / ")));
+        }
     }
     if any_mismatch {
         out.push_str(

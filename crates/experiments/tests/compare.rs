@@ -248,7 +248,21 @@ fn the_harness_compares_formulations_on_the_same_scenarios() {
 
     // the table names every run; the plot is a PNG
     let table = compare::format_table(&report);
-    assert_eq!(table.lines().count(), 1 + report.rows.len() + 4);
+    let settings_lines = if report.setting_differences.is_empty() {
+        0
+    } else {
+        1 + report.setting_differences.len()
+    };
+    assert_eq!(
+        table.lines().count(),
+        1 + report.rows.len() + 4 + settings_lines
+    );
+    // the settings the rows do not share are named, and only those
+    for d in &report.setting_differences {
+        assert!(table.contains(&format!("  {}: ", d.key)), "{}", d.key);
+        let first = &d.values[0].1;
+        assert!(d.values.iter().any(|(_, v)| v != first), "{d:?}");
+    }
     for r in &report.rows {
         assert!(table.lines().any(|l| l.starts_with(&r.scenario)
             && l.contains(r.combination.formulation.name())
@@ -447,5 +461,59 @@ fn each_formulation_runs_with_its_own_pushing_config() {
             own.osqp.time_limit_s = compare::OSQP_TIME_LIMIT_S;
             assert_eq!(cfg, own, "{}", path.display());
         }
+    }
+}
+
+/// `compare` names every setting the formulations' configs do not share — the standoff and the
+/// lean-rate bound the MPC is tuned with, the additions the paper's row leaves out — and none
+/// they share (the lean and force limits, the β limit).
+#[test]
+fn setting_differences_name_what_the_formulations_do_not_share() {
+    let sc = Scenario::load(&scenario_dir().join("push_steps_occupied.toml")).expect("scenario");
+    let mut configs = Vec::new();
+    for c in compare::combinations() {
+        if configs.iter().any(|(f, _)| *f == c.formulation) {
+            continue;
+        }
+        let cfg = compare::with_combination(&sc, c)
+            .expect("combination")
+            .pushing
+            .expect("pushing");
+        configs.push((c.formulation, cfg));
+    }
+    let diffs = compare::setting_differences(&configs);
+    let get = |key: &str| diffs.iter().find(|d| d.key == key);
+    let value = |key: &str, f: &str| {
+        get(key)
+            .and_then(|d| d.values.iter().find(|(n, _)| n == f))
+            .map(|(_, v)| v.clone())
+    };
+    for d in &diffs {
+        println!("{}: {:?}", d.key, d.values);
+    }
+    assert_eq!(
+        value("standoff_axle_m", "baseline").as_deref(),
+        Some("0.44")
+    );
+    assert_eq!(value("standoff_axle_m", "mpc").as_deref(), Some("0.46"));
+    assert_eq!(
+        value("tuning.lean_rate_limit_rad_s", "mpc").as_deref(),
+        Some("0.2")
+    );
+    assert_eq!(
+        value("heading_hold.gain_per_s", "paper").as_deref(),
+        Some("—")
+    );
+    for shared in [
+        "tuning.lean_limit_rad",
+        "tuning.arm_force_limit_n",
+        "steering.beta_limit_deg",
+        "rate_hz",
+        "solver",
+    ] {
+        assert!(
+            get(shared).is_none(),
+            "{shared} is shared or the combination's"
+        );
     }
 }

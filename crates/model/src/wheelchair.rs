@@ -23,6 +23,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{FieldError, ModelError};
 use crate::validate::{finite, non_negative, positive};
 
+/// The largest rolling-resistance coefficient a wheelchair model accepts: 0.2 is a wheel in soft
+/// sand's (a manual chair on hard floors 0.005–0.015, on carpet up to ≈ 0.05).
+pub const MAX_ROLLING_RESISTANCE_COEFF: f64 = 0.2;
+
 /// A wheelchair preset as stored in `config/wheelchair/*.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -125,7 +129,7 @@ impl WheelchairConfig {
                 ),
             ));
         }
-        if f.rolling_resistance_coeff > 0.2 {
+        if f.rolling_resistance_coeff > MAX_ROLLING_RESISTANCE_COEFF {
             return Err(FieldError::new(
                 "friction.rolling_resistance_coeff",
                 format!(

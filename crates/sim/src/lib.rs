@@ -88,8 +88,7 @@ pub enum Disturbance {
     },
 }
 
-/// The largest rolling-resistance coefficient the wheelchair model accepts.
-const MAX_ROLLING_RESISTANCE_COEFF: f64 = 0.2;
+use attendant_model::wheelchair::MAX_ROLLING_RESISTANCE_COEFF;
 
 /// A sensor fault.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

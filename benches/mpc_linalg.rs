@@ -29,9 +29,11 @@ fn stages(n: usize) -> Vec<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>)> {
     )
     .expect("model");
     // the shipped MPC configuration, on the robot numbers of the other benches
-    let text =
-        std::fs::read_to_string(root.join("config/controller/pushing_mpc.toml")).expect("cfg");
-    let shipped: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    let shipped: PushingControllerConfig = attendant_experiments::scenario::load_pushing_config(
+        root,
+        &root.join("config/controller/pushing_mpc.toml"),
+    )
+    .expect("cfg");
     let cfg = PushingConfig {
         robot_mass_kg: 64.86,
         com_distance_m: 0.7025,

@@ -18,9 +18,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 fn make(f: FormulationKind, s: SolverKind) -> (PushingController, WheelchairModel) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let name = f.name();
-    let text = std::fs::read_to_string(root.join(format!("config/controller/pushing_{name}.toml")))
-        .expect("cfg");
-    let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    let mut cfg: PushingControllerConfig = attendant_experiments::scenario::load_pushing_config(
+        root,
+        &root.join(format!("config/controller/pushing_{name}.toml")),
+    )
+    .expect("cfg");
     cfg.solver = s;
     let chair = WheelchairModel::new(
         WheelchairConfig::load(&root.join("config/wheelchair/occupied.toml")).expect("chair"),

@@ -425,7 +425,74 @@ impl PushingControllerConfig {
     }
 }
 
+/// The key of a pushing config that names the file of settings it is layered over.
+pub const SHARED_KEY: &str = "shared";
+
 impl PushingControllerConfig {
+    /// The settings file a pushing config's TOML is layered over (its `shared` key: a path from
+    /// the repository root), if it names one; an error if `own` is not TOML or the key is not a
+    /// string.
+    pub fn shared_settings_path(own: &str) -> Result<Option<String>, String> {
+        let table: toml::Table = toml::from_str(own).map_err(|e| e.to_string())?;
+        match table.get(SHARED_KEY) {
+            None => Ok(None),
+            Some(toml::Value::String(p)) => Ok(Some(p.clone())),
+            Some(other) => Err(format!("`{SHARED_KEY}` must be a path, got {other}")),
+        }
+    }
+
+    /// Parses a pushing config: the TOML `own` layered over `shared` (the settings every
+    /// formulation shares, `config/controller/pushing_shared.toml`) — a key in `own` replaces the
+    /// same key of `shared`, tables merge key by key. The merged table is parsed with every
+    /// field checked (an unknown key in either file is an error); `validate` is the caller's.
+    /// Returns the config and the shared keys `own` replaced (dotted), which a comparison names.
+    pub fn from_toml_layers(
+        own: &str,
+        shared: Option<&str>,
+    ) -> Result<(Self, Vec<String>), String> {
+        fn merge(base: &mut toml::Table, top: toml::Table, prefix: &str, over: &mut Vec<String>) {
+            for (k, v) in top {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match (base.get_mut(&k), v) {
+                    (Some(toml::Value::Table(b)), toml::Value::Table(t)) => {
+                        merge(b, t, &key, over);
+                    }
+                    (Some(_), v) => {
+                        over.push(key);
+                        base.insert(k, v);
+                    }
+                    (None, v) => {
+                        base.insert(k, v);
+                    }
+                }
+            }
+        }
+        let mut top: toml::Table = toml::from_str(own).map_err(|e| e.to_string())?;
+        top.remove(SHARED_KEY);
+        let mut merged = match shared {
+            Some(text) => {
+                let base: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+                if base.contains_key(SHARED_KEY) {
+                    return Err(format!(
+                        "the shared settings cannot name settings of their own (`{SHARED_KEY}`)"
+                    ));
+                }
+                base
+            }
+            None => toml::Table::new(),
+        };
+        let mut overridden = Vec::new();
+        merge(&mut merged, top, "", &mut overridden);
+        let cfg: Self = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e: toml::de::Error| e.to_string())?;
+        Ok((cfg, overridden))
+    }
+
     /// The `paper` formulation has no additions: every one must be off (named in the error).
     fn validate_paper(&self) -> Result<(), FieldError> {
         let on = |field: &str, what: &str| {

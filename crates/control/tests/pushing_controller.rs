@@ -25,6 +25,21 @@ fn robot() -> RobotPushParams {
     }
 }
 
+/// A pushing config's TOML layered over the shipped shared settings (what the loaders do).
+fn parse_layered(text: &str) -> Result<PushingControllerConfig, String> {
+    let shared = std::fs::read_to_string(root().join("config/controller/pushing_shared.toml"))
+        .expect("shared settings");
+    PushingControllerConfig::from_toml_layers(text, Some(&shared)).map(|(c, _)| c)
+}
+
+/// The shipped config of formulation `name` (`config/controller/pushing_<name>.toml`).
+fn shipped_config(name: &str) -> PushingControllerConfig {
+    let text =
+        std::fs::read_to_string(root().join(format!("config/controller/pushing_{name}.toml")))
+            .expect("cfg");
+    parse_layered(&text).expect("parse")
+}
+
 /// The shipped config of a formulation, with `solver`, or the controller's error.
 /// The formulations with this controller's additions (`paper` has none: its own tests below).
 const WITH_ADDITIONS: [FormulationKind; 3] = [
@@ -40,11 +55,7 @@ fn try_controller(
     Result<PushingController, attendant_control::ControlError>,
     WheelchairModel,
 ) {
-    let name = formulation.name();
-    let text =
-        std::fs::read_to_string(root().join(format!("config/controller/pushing_{name}.toml")))
-            .expect("cfg");
-    let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    let mut cfg = shipped_config(formulation.name());
     cfg.solver = solver;
     // each test here isolates one mechanism against a chair whose measured heading stands
     // still: the heading hold (its own test below) would add its turn back toward the
@@ -198,9 +209,7 @@ fn a_failed_solve_falls_back_to_the_last_safe_lean_decaying() {
             .com_lean_rad;
     }
     assert!(lean[0] > 1e-3, "{lean:?}");
-    let text = std::fs::read_to_string(root().join("config/controller/pushing_constrained.toml"))
-        .expect("cfg");
-    let mut cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    let mut cfg = shipped_config("constrained");
     cfg.clarabel.max_iter = 1;
     let robot = RobotPushParams {
         mass_kg: 94.3,
@@ -341,7 +350,7 @@ fn the_mpc_gives_a_bounded_lean_and_a_reason_on_bad_input() {
 fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
     let text =
         std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml")).expect("cfg");
-    let good: PushingControllerConfig = toml::from_str(&text).expect("parse");
+    let good = parse_layered(&text).expect("parse");
     assert!(good.validate().is_ok());
     let mut missing = good;
     missing.mpc = None;
@@ -377,12 +386,12 @@ fn an_mpc_config_without_its_section_or_with_bad_gains_is_a_named_error() {
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let old: PushingControllerConfig = toml::from_str(&old).expect("parse without the key");
+    let old = parse_layered(&old).expect("parse without the key");
     assert_eq!(old.orbit_feedforward_below_m_s, None);
     assert_eq!(old.ball_velocity_lead_n_s, None);
     // an unknown key is refused
     let typo = text.replace("horizon_steps", "horizon_stepz");
-    assert!(toml::from_str::<PushingControllerConfig>(&typo).is_err());
+    assert!(parse_layered(&typo).is_err());
 }
 
 /// Turning in place the robot orbits the rear-axle midpoint sideways at ω s: with
@@ -1559,11 +1568,7 @@ fn the_paper_formulation_refuses_every_addition() {
 fn the_heading_hold_turns_the_command_back_toward_the_commanded_heading() {
     use attendant_control::pushing::HeadingHold;
     for f in WITH_ADDITIONS {
-        let text = std::fs::read_to_string(
-            root().join(format!("config/controller/pushing_{}.toml", f.name())),
-        )
-        .expect("cfg");
-        let cfg: PushingControllerConfig = toml::from_str(&text).expect("parse");
+        let cfg = shipped_config(f.name());
         let h: HeadingHold = cfg.heading_hold.expect("shipped on");
         let (_, chair) = controller(f, SolverKind::Clarabel);
         let mut cfg = cfg;
@@ -1617,4 +1622,50 @@ fn the_heading_hold_turns_the_command_back_toward_the_commanded_heading() {
         let o = c.step(&at(1.01, 2.0, 0.0), dt);
         assert_eq!(o.heading_correction_rad_s, 0.0, "{f:?}");
     }
+}
+
+/// Each formulation's file is layered over the shared settings (`from_toml_layers`): its keys
+/// replace the shared ones (and are reported), tables merge key by key, an unknown key in
+/// either file and a shared file that names another are errors. The shipped files all name the
+/// shared settings and replace none of them.
+#[test]
+fn the_shared_settings_are_layered_under_each_formulations_file() {
+    let shared_text = std::fs::read_to_string(root().join("config/controller/pushing_shared.toml"))
+        .expect("shared settings");
+    for f in FormulationKind::ALL {
+        let text = std::fs::read_to_string(
+            root().join(format!("config/controller/pushing_{}.toml", f.name())),
+        )
+        .expect("cfg");
+        assert_eq!(
+            PushingControllerConfig::shared_settings_path(&text).expect("toml"),
+            Some("config/controller/pushing_shared.toml".to_string()),
+            "{}",
+            f.name()
+        );
+        let (cfg, over) =
+            PushingControllerConfig::from_toml_layers(&text, Some(&shared_text)).expect("layers");
+        assert!(over.is_empty(), "{}: replaces {over:?}", f.name());
+        assert!(cfg.validate().is_ok(), "{}", f.name());
+        assert_eq!(cfg.tuning.lean_limit_rad, 0.12, "the shared value");
+        // without the shared layer a file lacks the shared keys
+        assert!(PushingControllerConfig::from_toml_layers(&text, None).is_err());
+    }
+    // a key of the formulation's file replaces the shared one, the rest of the table stays
+    let text = std::fs::read_to_string(root().join("config/controller/pushing_baseline.toml"))
+        .expect("cfg")
+        .replace("[tuning]", "[tuning]\nlean_limit_rad = 0.1");
+    let (cfg, over) =
+        PushingControllerConfig::from_toml_layers(&text, Some(&shared_text)).expect("layers");
+    assert_eq!(cfg.tuning.lean_limit_rad, 0.1);
+    assert_eq!(cfg.tuning.arm_force_limit_n, 80.0);
+    assert_eq!(over, vec!["tuning.lean_limit_rad".to_string()]);
+    // an unknown key in the shared settings is refused, as is a shared file naming another
+    let base = std::fs::read_to_string(root().join("config/controller/pushing_baseline.toml"))
+        .expect("cfg");
+    let typo = shared_text.replace("lean_limit_rad", "lean_limit_rads");
+    let e = PushingControllerConfig::from_toml_layers(&base, Some(&typo)).expect_err("typo");
+    assert!(e.contains("lean_limit_rads"), "{e}");
+    let chained = format!("shared = \"x.toml\"\n{shared_text}");
+    assert!(PushingControllerConfig::from_toml_layers(&base, Some(&chained)).is_err());
 }

@@ -285,6 +285,30 @@ pub struct Scenario {
     pub identification: Option<attendant_estimation::identification::IdentificationConfig>,
 }
 
+/// Reads a pushing config (`config/controller/pushing_<formulation>.toml`) layered over the
+/// shared settings its `shared` key names (a path from the repository `root`;
+/// `PushingControllerConfig::from_toml_layers`). Not validated here: the caller validates it
+/// with what else it knows.
+pub fn load_pushing_config(
+    root: &Path,
+    path: &Path,
+) -> Result<attendant_control::pushing::PushingControllerConfig, ScenarioError> {
+    use attendant_control::pushing::PushingControllerConfig;
+    let parse = |p: &Path, message: String| ScenarioError::Parse {
+        path: p.to_path_buf(),
+        message,
+    };
+    let own = read(path)?;
+    let shared =
+        match PushingControllerConfig::shared_settings_path(&own).map_err(|m| parse(path, m))? {
+            Some(rel) => Some(read(&root.join(rel))?),
+            None => None,
+        };
+    PushingControllerConfig::from_toml_layers(&own, shared.as_deref())
+        .map(|(cfg, _)| cfg)
+        .map_err(|m| parse(path, m))
+}
+
 fn read(path: &Path) -> Result<String, ScenarioError> {
     std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
@@ -459,12 +483,7 @@ impl Scenario {
                     return Err(invalid("pushing", "needs a wheelchair".into()));
                 }
                 let pp = root.join(p);
-                let text = read(&pp)?;
-                let cfg: attendant_control::pushing::PushingControllerConfig =
-                    toml::from_str(&text).map_err(|e| ScenarioError::Parse {
-                        path: pp.clone(),
-                        message: e.to_string(),
-                    })?;
+                let cfg = load_pushing_config(root, &pp)?;
                 cfg.validate().map_err(|e| ScenarioError::Invalid {
                     path: pp.clone(),
                     field: e.field,

@@ -453,9 +453,9 @@ fn each_formulation_runs_with_its_own_pushing_config() {
         assert_eq!(run.file.command, sc.file.command);
         assert_eq!(run.file.seed, sc.file.seed);
         let path = root().join(compare::formulation_config_path(c.formulation));
-        if let Ok(text) = std::fs::read_to_string(&path) {
-            let mut own: attendant_control::pushing::PushingControllerConfig =
-                toml::from_str(&text).expect("config parses");
+        if path.is_file() {
+            let mut own =
+                attendant_experiments::scenario::load_pushing_config(&root(), &path).expect("cfg");
             own.solver = c.solver;
             own.clarabel.time_limit_s = f64::INFINITY;
             own.osqp.time_limit_s = compare::OSQP_TIME_LIMIT_S;

@@ -15,10 +15,11 @@ fn scenario(name: &str) -> Scenario {
 }
 
 fn mpc_config() -> attendant_control::pushing::MpcSection {
-    let text =
-        std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml")).expect("read");
-    let cfg: attendant_control::pushing::PushingControllerConfig =
-        toml::from_str(&text).expect("parse");
+    let cfg = attendant_experiments::scenario::load_pushing_config(
+        &root(),
+        &root().join("config/controller/pushing_mpc.toml"),
+    )
+    .expect("cfg");
     assert_eq!(cfg.formulation, FormulationKind::Mpc);
     cfg.mpc.expect("[mpc]")
 }
@@ -33,10 +34,11 @@ fn lean_response_fit() {
     // MPC's own hand-target setting
     // and its own arm impedance (its `[arms]`)
     let (mpc_targets, mpc_arms) = {
-        let text = std::fs::read_to_string(root().join("config/controller/pushing_mpc.toml"))
-            .expect("read");
-        let cfg: attendant_control::pushing::PushingControllerConfig =
-            toml::from_str(&text).expect("parse");
+        let cfg = attendant_experiments::scenario::load_pushing_config(
+            &root(),
+            &root().join("config/controller/pushing_mpc.toml"),
+        )
+        .expect("cfg");
         (cfg.targets_lean_with_body, cfg.arms)
     };
     fit_on.lowlevel.impedance = mpc_arms.applied_to(&fit_on.lowlevel.impedance);

@@ -96,6 +96,36 @@ fn ekf_step_does_not_allocate() {
     }
 }
 
+/// The load-change detector and its reset, with a threshold so low that it fires again and
+/// again once the mass has converged.
+#[test]
+fn ekf_step_with_load_change_resets_does_not_allocate() {
+    let data = inputs(6000);
+    let mut ekf = WheelchairEkf::new(WheelchairEkfConfig {
+        coulomb: attendant_estimation::ekf::CoulombConfig {
+            enabled: true,
+            ..Default::default()
+        },
+        load_change: Some(attendant_estimation::LoadChangeConfig {
+            drift_sigma: 0.01,
+            threshold_sigma: 0.5,
+        }),
+        ..Default::default()
+    })
+    .expect("ekf");
+    let _ = ekf.step(&data[0], 0.01);
+    let mut last = None;
+    let info = allocation_counter::measure(|| {
+        for i in &data[1..] {
+            last = Some(ekf.step(i, 0.01));
+        }
+    });
+    let last = last.expect("ran");
+    assert!(last.load_changes > 0, "the reset path never ran");
+    assert!(last.parameters.mass_kg.is_finite());
+    assert_eq!(info.count_total, 0, "{info:?}");
+}
+
 #[test]
 fn rls_step_does_not_allocate() {
     let data = inputs(2000);

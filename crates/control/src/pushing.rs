@@ -445,7 +445,8 @@ impl PushingControllerConfig {
     /// formulation shares, `config/controller/pushing_shared.toml`) — a key in `own` replaces the
     /// same key of `shared`, tables merge key by key. The merged table is parsed with every
     /// field checked (an unknown key in either file is an error); `validate` is the caller's.
-    /// Returns the config and the shared keys `own` replaced (dotted), which a comparison names.
+    /// Returns the config and the shared keys `own` replaced (dotted; the shipped files replace
+    /// none, `pushing_controller.rs::the_shared_settings_are_layered_under_each_formulations_file`).
     pub fn from_toml_layers(
         own: &str,
         shared: Option<&str>,

@@ -714,7 +714,7 @@ impl WheelchairEkf {
 
     /// A detected load change: φ and φ_c back to the prior φ₀ (nothing is known of the new
     /// load), their covariance to the prior's, uncorrelated with the pose and speeds.
-    fn reset_parameter_covariance(&mut self) {
+    fn reset_parameters(&mut self) {
         for k in 0..5 {
             self.x[5 + k] = self.cfg.initial_parameters[k];
         }
@@ -897,7 +897,7 @@ impl WheelchairEkf {
             if self.cusum[0].max(self.cusum[1]) > lc.threshold_sigma {
                 self.cusum = [0.0; 2];
                 self.load_changes = self.load_changes.saturating_add(1);
-                self.reset_parameter_covariance();
+                self.reset_parameters();
             }
         }
         let pht: SMatrix<f64, EKF_STATE_DIM, 5> =

@@ -507,6 +507,9 @@ impl Runner {
                 if let Some(p) = id.tick(&frame, dt).published {
                     self.params = p;
                 }
+                if let Some(o) = id.ekf_output() {
+                    self.summary.load_changes_detected = o.load_changes;
+                }
             }
             if let Some(p) = self.pushing.as_mut() {
                 let input = attendant_control::pushing::PushingControllerInput {
@@ -547,9 +550,6 @@ impl Runner {
                 b.yaw_rate_rad_s = self.shaped.omega_rad_s;
                 b.yaw_rad += self.shaped.omega_rad_s * dt;
             }
-        }
-        if let Some(o) = self.identification.as_ref().and_then(|id| id.ekf_output()) {
-            self.summary.load_changes_detected = o.load_changes;
         }
         let (cmd, report) = self.low.step(&frame, &self.setpoint);
         if !cmd.is_finite() {

@@ -309,6 +309,67 @@ pub fn load_pushing_config(
         .map_err(|m| parse(path, m))
 }
 
+/// The estimator a parameter source runs (`None`: the parameters are given, not identified).
+fn estimator_kind(
+    parameters: ParameterSource,
+) -> Option<attendant_estimation::identification::ChairEstimatorKind> {
+    use attendant_estimation::identification::ChairEstimatorKind;
+    match parameters {
+        ParameterSource::Ekf => Some(ChairEstimatorKind::Ekf),
+        ParameterSource::Rls => Some(ChairEstimatorKind::Rls),
+        ParameterSource::Truth | ParameterSource::Initial => None,
+    }
+}
+
+/// The identification config for `parameters` (`None` unless it is identified online): the
+/// file `identification` (from `root`; [`DEFAULT_IDENTIFICATION`] if `None`) completed with the
+/// chair's rear track and the robot's gravity, its interval-mean window checked against one
+/// pushing tick at `rate_hz` of sensor frames `dt_s` apart.
+fn identification_config(
+    root: &Path,
+    identification: Option<&str>,
+    parameters: ParameterSource,
+    chair: &attendant_model::wheelchair::WheelchairModel,
+    robot: &RobotDescription,
+    rate_hz: f64,
+    dt_s: f64,
+) -> Result<Option<attendant_estimation::identification::IdentificationConfig>, ScenarioError> {
+    use attendant_estimation::identification::ChairEstimatorKind;
+    let Some(kind) = estimator_kind(parameters) else {
+        return Ok(None);
+    };
+    let ip = root.join(identification.unwrap_or(DEFAULT_IDENTIFICATION));
+    let text = read(&ip)?;
+    let cfg = parse_identification(
+        &text,
+        &ip,
+        kind,
+        chair.config().geometry.rear_track_m,
+        robot.config.gravity_m_s2,
+    )?;
+    // an interval mean is one pushing tick of sensor frames: another window would average over
+    // the wrong span without saying so
+    let sampling = match kind {
+        ChairEstimatorKind::Ekf => cfg.ekf.wrench_sampling,
+        ChairEstimatorKind::Rls => cfg.rls.wrench_sampling,
+    };
+    let frames = (1.0 / (rate_hz * dt_s)).round().max(1.0) as usize;
+    if sampling == attendant_estimation::chair::WrenchSampling::IntervalMean
+        && cfg.wrench.window_samples != frames
+    {
+        return Err(ScenarioError::Invalid {
+            path: ip,
+            field: "wrench.window_samples".into(),
+            reason: format!(
+                "is {} but one pushing tick ({rate_hz} Hz) is {frames} sensor frames at dt {dt_s} \
+                 s, which `wrench_sampling = \"interval_mean\"` needs",
+                cfg.wrench.window_samples
+            ),
+        });
+    }
+    Ok(Some(cfg))
+}
+
 fn read(path: &Path) -> Result<String, ScenarioError> {
     std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
@@ -340,6 +401,35 @@ impl Scenario {
         let abs = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
         let root = find_root(abs.parent().unwrap_or(Path::new(".")));
         Self::from_file(file, path, &root)
+    }
+
+    /// Where the controller gets its chair parameters: `parameters` replaces the scenario's and
+    /// the identification config is rebuilt for it (the scenario's `identification` file or
+    /// [`DEFAULT_IDENTIFICATION`], for this scenario's chair, robot and rates), as the loader
+    /// builds it.
+    pub fn set_parameters(&mut self, parameters: ParameterSource) -> Result<(), ScenarioError> {
+        let Some(chair) = self.wheelchair.as_ref() else {
+            return Err(ScenarioError::Invalid {
+                path: self.path.clone(),
+                field: "parameters".into(),
+                reason: "online identification needs a wheelchair".into(),
+            });
+        };
+        let rate_hz = self
+            .pushing
+            .as_ref()
+            .map_or(crate::runner::COMMAND_RATE_HZ, |p| p.rate_hz);
+        self.identification = identification_config(
+            &self.root,
+            self.file.identification.as_deref(),
+            parameters,
+            chair,
+            &self.robot,
+            rate_hz,
+            self.sim.dt_s,
+        )?;
+        self.file.parameters = parameters;
+        Ok(())
     }
 
     /// Builds from an already-parsed file; `path` only for messages, `root` for relative paths.
@@ -504,59 +594,19 @@ impl Scenario {
             }
             None => None,
         };
-        let kind = match file.parameters {
-            ParameterSource::Ekf => {
-                Some(attendant_estimation::identification::ChairEstimatorKind::Ekf)
-            }
-            ParameterSource::Rls => {
-                Some(attendant_estimation::identification::ChairEstimatorKind::Rls)
-            }
-            ParameterSource::Truth | ParameterSource::Initial => None,
-        };
-        let identification = match (kind, &wheelchair) {
-            (Some(kind), Some(chair)) => {
-                let ip = root.join(
-                    file.identification
-                        .as_deref()
-                        .unwrap_or(DEFAULT_IDENTIFICATION),
-                );
-                let text = read(&ip)?;
-                let cfg = parse_identification(
-                    &text,
-                    &ip,
-                    kind,
-                    chair.config().geometry.rear_track_m,
-                    robot.config.gravity_m_s2,
-                )?;
-                // an interval mean is one pushing tick of sensor frames: another window would
-                // average over the wrong span without saying so
-                let sampling = match kind {
-                    attendant_estimation::identification::ChairEstimatorKind::Ekf => {
-                        cfg.ekf.wrench_sampling
-                    }
-                    attendant_estimation::identification::ChairEstimatorKind::Rls => {
-                        cfg.rls.wrench_sampling
-                    }
-                };
-                let rate_hz = pushing
-                    .as_ref()
-                    .map_or(crate::runner::COMMAND_RATE_HZ, |p| p.rate_hz);
-                let frames = (1.0 / (rate_hz * sim.dt_s)).round().max(1.0) as usize;
-                if sampling == attendant_estimation::chair::WrenchSampling::IntervalMean
-                    && cfg.wrench.window_samples != frames
-                {
-                    return Err(ScenarioError::Invalid {
-                        path: ip,
-                        field: "wrench.window_samples".into(),
-                        reason: format!(
-                            "is {} but one pushing tick ({rate_hz} Hz) is {frames} sensor frames \
-                             at dt {} s, which `wrench_sampling = \"interval_mean\"` needs",
-                            cfg.wrench.window_samples, sim.dt_s
-                        ),
-                    });
-                }
-                Some(cfg)
-            }
+        let rate_hz = pushing
+            .as_ref()
+            .map_or(crate::runner::COMMAND_RATE_HZ, |p| p.rate_hz);
+        let identification = match (estimator_kind(file.parameters), &wheelchair) {
+            (Some(_), Some(chair)) => identification_config(
+                root,
+                file.identification.as_deref(),
+                file.parameters,
+                chair,
+                &robot,
+                rate_hz,
+                sim.dt_s,
+            )?,
             (Some(_), None) => {
                 return Err(invalid(
                     "parameters",

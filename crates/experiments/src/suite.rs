@@ -736,39 +736,6 @@ pub struct SuiteOptions {
     pub parameters: ParameterSource,
 }
 
-/// Sets where `sc`'s controller gets its chair parameters (the identification config is the
-/// shipped one, completed with the drawn chair's rear track).
-pub fn with_parameters(
-    sc: &mut Scenario,
-    parameters: ParameterSource,
-) -> Result<(), ScenarioError> {
-    use attendant_estimation::identification::ChairEstimatorKind;
-    sc.file.parameters = parameters;
-    let kind = match parameters {
-        ParameterSource::Ekf => Some(ChairEstimatorKind::Ekf),
-        ParameterSource::Rls => Some(ChairEstimatorKind::Rls),
-        ParameterSource::Truth | ParameterSource::Initial => None,
-    };
-    sc.identification = match (kind, &sc.wheelchair) {
-        (Some(kind), Some(chair)) => {
-            let ip = sc.root.join(crate::scenario::DEFAULT_IDENTIFICATION);
-            let text = std::fs::read_to_string(&ip).map_err(|source| ScenarioError::Io {
-                path: ip.clone(),
-                source,
-            })?;
-            Some(crate::scenario::parse_identification(
-                &text,
-                &ip,
-                kind,
-                chair.config().geometry.rear_track_m,
-                sc.robot.config.gravity_m_s2,
-            )?)
-        }
-        _ => None,
-    };
-    Ok(())
-}
-
 /// Runs the seeds of `seeds` for one formulation on `threads` threads; results in seed order.
 /// `progress` is called once per finished case.
 pub fn run_seeds(
@@ -782,7 +749,7 @@ pub fn run_seeds(
     let one = |seed: u64| -> Result<(Case, CaseResult), ScenarioError> {
         let mut case = draw_from(options.draws, template, variant, seed, options.perturb)?;
         if options.parameters != ParameterSource::Truth {
-            with_parameters(&mut case.scenario, options.parameters)?;
+            case.scenario.set_parameters(options.parameters)?;
         }
         let r = run(&case, options.tolerances)?;
         progress();

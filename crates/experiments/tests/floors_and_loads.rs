@@ -1,6 +1,7 @@
 //! Steady tracking across floors and loads (issue goal: steady speed within 2 % of the command
 //! and yaw rate within 3 % on floors from ×0.5 to ×4 rolling resistance and loads of 0–150 kg).
-//! A measurement, run by hand — it prints the table docs/pushing.md "Floors and loads" quotes:
+//! A measurement, run by hand — it prints the table docs/pushing.md "Floors and loads" quotes and
+//! checks what that section states of it (no fall; the oracle within 3 % up to ×1):
 //! `cargo test --release -p attendant-experiments --test floors_and_loads -- --ignored --nocapture`.
 #![allow(missing_docs)]
 
@@ -60,7 +61,7 @@ fn run(v: Variant, payload_kg: f64, floor: f64, parameters: ParameterSource) -> 
     sc.wheelchair =
         Some(WheelchairModel::new(cfg, sc.robot.config.gravity_m_s2).expect("chair model"));
     if parameters != ParameterSource::Truth {
-        attendant_experiments::suite::with_parameters(&mut sc, parameters).expect("ekf");
+        sc.set_parameters(parameters).expect("ekf");
     }
     let mut r = Runner::new(&sc).expect("runner");
     let (mut v_sum, mut v_n, mut w_sum, mut w_n) = (0.0, 0, 0.0, 0);
@@ -89,11 +90,22 @@ fn steady_speed_and_yaw_rate_across_floors_and_loads() {
             for payload in [0.0, 67.6, 150.0] {
                 for floor in [0.5, 1.0, 2.0, 4.0] {
                     let (speed, yaw, fell) = run(v, payload, floor, parameters);
+                    let speed_err = 100.0 * (speed / 0.3 - 1.0);
+                    // what docs/pushing.md states of the table: no run falls; with the oracle,
+                    // floors up to ×1 hold the speed within 2.6 % (3 % here: the table rounds)
+                    assert!(!fell, "{} {payload} kg ×{floor} fell", v.name());
+                    if parameters == ParameterSource::Truth && floor <= 1.0 {
+                        assert!(
+                            speed_err.abs() <= 3.0,
+                            "{} {payload} kg ×{floor}: {speed_err:.1} %",
+                            v.name()
+                        );
+                    }
                     println!(
                         "{:<12} {:<10} {payload:>10.1} {floor:>8.1} {:>12.1} {:>10.1}  {fell}",
                         v.name(),
                         format!("{parameters:?}"),
-                        100.0 * (speed / 0.3 - 1.0),
+                        speed_err,
                         100.0 * (yaw / 0.2 - 1.0),
                     );
                 }

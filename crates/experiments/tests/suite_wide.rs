@@ -129,7 +129,7 @@ fn a_dev_sample_through_run_suite_is_the_same_on_one_thread_and_two() {
 #[test]
 fn regression_a_payload_standing_up_under_stale_parameters_toppled_the_robot() {
     use attendant_experiments::scenario::ParameterSource;
-    use attendant_experiments::suite::{run, with_parameters};
+    use attendant_experiments::suite::run;
     let template = template();
     for (v, seed) in [
         (Variant::ALL[0], 781),
@@ -143,7 +143,10 @@ fn regression_a_payload_standing_up_under_stale_parameters_toppled_the_robot() {
             stale.description
         );
         let fell_stale = run(&stale, Tolerances::default()).expect("run").fallen;
-        with_parameters(&mut stale.scenario, ParameterSource::Ekf).expect("ekf");
+        stale
+            .scenario
+            .set_parameters(ParameterSource::Ekf)
+            .expect("ekf");
         let r = run(&stale, Tolerances::default()).expect("run");
         println!(
             "{} seed {seed}: fell with the starting parameters {fell_stale}; with the EKF fell {}, passed {}",

@@ -237,7 +237,7 @@ fn regression_perturbed_heavy_chairs_toppled_the_robot_while_the_command_ran_awa
 /// `the_robot_does_not_turn_away_…`, `a_veering_chair_slows_…`) every achieved limit holds:
 /// baseline 0.90× the force limit, 0.57× the displacement margin; constrained 0.80×, 0.79×.
 #[test]
-fn regression_achieved_arm_force_and_workspace_exceeded_their_limits_seed_1() {
+fn regression_a_heavy_off_centre_chair_turning_broke_the_achieved_arm_force_and_workspace_limits() {
     check_achieved(&[
         (Variant::ALL[0], &[1_u64][..]),
         (Variant::ALL[1], &[1_u64][..]),
@@ -249,7 +249,7 @@ fn regression_achieved_arm_force_and_workspace_exceeded_their_limits_seed_1() {
 /// displacement margin when β is not bound to the chair. With β kept within 1° of the chair's
 /// measured angle (`steering.lead_limit_deg`): 1.07× and 0.65×.
 #[test]
-fn regression_beta_ran_ahead_of_a_heavy_chair_seed_2() {
+fn regression_beta_ran_ahead_of_a_heavy_chair() {
     check_achieved(&[(Variant::ALL[0], &[2_u64][..])]);
 }
 
@@ -260,7 +260,7 @@ fn regression_beta_ran_ahead_of_a_heavy_chair_seed_2() {
 /// the limit and hand displacement 0.97× the margin, constrained seed 2 1.15× (tolerance 1.25×) /
 /// 0.72×, seed 4 0.72× / 0.92×.
 #[test]
-fn regression_heavy_chairs_broke_achieved_arm_limits_seeds_2_and_4() {
+fn regression_heavy_chairs_broke_achieved_arm_limits_without_the_yaw_loop() {
     check_achieved(&[
         (Variant::ALL[0], &[4_u64][..]),
         (Variant::ALL[1], &[2_u64, 4][..]),

@@ -336,7 +336,7 @@ fn steps_run(v: Variant, chair: &str, seed: u64) -> StepsRun {
 /// estimate lighter than what the controller has is published at a 15 % 1σ
 /// (`publish_lighter_mass_relative_std`).
 #[test]
-fn regression_the_empty_chairs_first_push_was_read_light_and_held_seed_21() {
+fn regression_the_empty_chairs_first_push_was_read_light_and_held() {
     for v in &Variant::ALL[..2] {
         let StepsRun {
             within_s: within,

@@ -197,26 +197,50 @@ pub(crate) fn valid_dt(dt_s: f64) -> bool {
 /// forces add to `c_rr m g` whatever the load distribution; their yaw moment depends on it
 /// and is left to the viscous yaw term (`docs/estimation.md` §2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct CoulombConfig {
-    /// Identify φ_c. Default false (the paper's model; φ_c ≡ 0).
+    /// Identify φ_c. Required in a file (the EKF ships it on, the RLS comparison off);
+    /// `Default` false (the paper's model; φ_c ≡ 0).
     pub enabled: bool,
     /// ε of `tanh(v/ε)`, m/s (typical 0.005–0.05; smaller is closer to a sign but stiffer).
     /// Default 0.01.
+    #[serde(default = "coulomb_default_smoothing_m_s")]
     pub smoothing_m_s: f64,
     /// φ_c at start, kg (c_rr × m). Default 0.
+    #[serde(default = "coulomb_default_initial_kg")]
     pub initial_kg: f64,
     /// 1σ of that, kg. Default 0.3 (c_rr 0.005 at the paper's φ₀ mass of 60 kg). With 1 kg the
     /// empty chair's filter (11.8 kg, truth 0.12 kg) diverged in one of three test seeds during
     /// the first seconds, while m̂ is still far off.
+    #[serde(default = "coulomb_default_initial_std_kg")]
     pub initial_std_kg: f64,
     /// Random walk of φ_c per √s per kg of m̂ (as φ's). Default 1e-4.
+    #[serde(default = "coulomb_default_random_walk_per_kg_per_sqrt_s")]
     pub random_walk_per_kg_per_sqrt_s: f64,
     /// φ_c is projected onto `[0, max_coefficient m̂]`. Default 0.02 (above the 0.005–0.015 of
     /// manual wheelchairs on hard floors; a carpet may exceed it and is then clipped). In the
     /// closed loop (13 seeds, `docs/estimation.md` §2) 0.03 and 0.05 let the empty chair's
     /// estimate wander (worst steady error 12.7 and 21 kg against 6.3 kg).
+    #[serde(default = "coulomb_default_max_coefficient")]
     pub max_coefficient: f64,
+}
+
+// The fields a file may leave out: `Default`'s values, which are the shipped ones
+// (config/controller/identification.toml; test `config_defaults.rs`).
+fn coulomb_default_smoothing_m_s() -> f64 {
+    CoulombConfig::default().smoothing_m_s
+}
+fn coulomb_default_initial_kg() -> f64 {
+    CoulombConfig::default().initial_kg
+}
+fn coulomb_default_initial_std_kg() -> f64 {
+    CoulombConfig::default().initial_std_kg
+}
+fn coulomb_default_random_walk_per_kg_per_sqrt_s() -> f64 {
+    CoulombConfig::default().random_walk_per_kg_per_sqrt_s
+}
+fn coulomb_default_max_coefficient() -> f64 {
+    CoulombConfig::default().max_coefficient
 }
 
 impl Default for CoulombConfig {

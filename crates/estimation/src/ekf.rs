@@ -125,16 +125,19 @@ pub struct WheelchairEkfConfig {
     /// (this tick's enters after the prediction) leaves this tick's noise out. It must exceed
     /// the wrench noise's correlation time (the estimator's 10 Hz differentiators: 16 ms; one
     /// tick of lag did not help) and stay short against the chair's accelerations (0.2 s
-    /// stalled the first push). Default 0; the simulation runner 0.04 (docs/estimation.md §2).
-    #[serde(default)]
-    pub jacobian_wrench_time_constant_s: f64,
+    /// stalled the first push). `None`: this tick's wrench (the exact derivative; the
+    /// `Default`, the plain EKF). A file without the key gets the shipped 0.04 s
+    /// (docs/estimation.md §2).
+    #[serde(default = "shipped_jacobian_wrench_time_constant_s")]
+    pub jacobian_wrench_time_constant_s: Option<f64>,
     /// The low-pass Jacobian applies only while the mass 1σ is at most this fraction of m̂
     /// (before, the exact one). The bias it removes builds up over seconds of little
     /// excitation; while φ₀ is still far off, the first push's large accelerations identify
     /// the chair, and a lagged Jacobian delays that (measured: the empty chair's first step
     /// published 0.2 s later and overshot 70–110 % instead of 0–10 %, pushed with φ₀'s 60 kg
-    /// meanwhile). Default 1; the simulation runner 0.05 (the publication gate).
-    #[serde(default = "default_low_pass_below")]
+    /// meanwhile). `Default` 1 (always); a file without the key gets the shipped 0.05 (the
+    /// publication gate).
+    #[serde(default = "shipped_low_pass_below")]
     pub jacobian_wrench_low_pass_below_mass_relative_std: f64,
     /// Random walk of φ per √s, per kg of the current mass estimate m̂: the variance added per
     /// tick is `(w_i m̂)² dt`. Every entry of φ is proportional to m for a given geometry, so one
@@ -156,17 +159,20 @@ pub struct WheelchairEkfConfig {
     /// the gain scaled by γ, the covariance by the Joseph form, which is exact for any gain).
     /// Far from φ₀'s linearization point one full update can move m̂ by tens of kilograms on
     /// a sensitivity `∂q̈/∂m = −q̈/m` evaluated at the old m̂ and collapse its variance with it;
-    /// a fraction lets the next ticks re-linearize on the way. Default 1 (the full EKF).
-    #[serde(default = "default_parameter_update_fraction")]
+    /// a fraction lets the next ticks re-linearize on the way. `Default` 1 (the full EKF); a
+    /// file without the key gets the shipped 0.5.
+    #[serde(default = "shipped_parameter_update_fraction")]
     pub parameter_update_fraction: f64,
     /// The partial update applies while `√P_mm / m̂` exceeds this. Default 0.05.
     #[serde(default = "default_partial_update_above")]
     pub partial_update_above_mass_relative_std: f64,
-    /// Coulomb rolling resistance (our extension; off by default).
-    #[serde(default)]
+    /// Coulomb rolling resistance (our extension; off in `Default`, the paper's model; a file
+    /// without the table gets the shipped one, on).
+    #[serde(default = "shipped_coulomb")]
     pub coulomb: CoulombConfig,
-    /// Detection of a sudden load change (our extension; `None`: off).
-    #[serde(default)]
+    /// Detection of a sudden load change (our extension; `None`: off, as in `Default`; a file
+    /// without the table gets the shipped detector).
+    #[serde(default = "shipped_load_change")]
     pub load_change: Option<LoadChangeConfig>,
 
     /// Input plausibility limits.
@@ -175,6 +181,34 @@ pub struct WheelchairEkfConfig {
 
 fn default_parameter_update_fraction() -> f64 {
     1.0
+}
+
+// What a file without the key gets: the shipped value (config/controller/identification.toml;
+// test `config_defaults.rs`), where `Default` is the plain EKF the estimation tests start from.
+fn shipped_jacobian_wrench_time_constant_s() -> Option<f64> {
+    Some(0.04)
+}
+
+fn shipped_low_pass_below() -> f64 {
+    0.05
+}
+
+fn shipped_parameter_update_fraction() -> f64 {
+    0.5
+}
+
+fn shipped_coulomb() -> CoulombConfig {
+    CoulombConfig {
+        enabled: true,
+        ..CoulombConfig::default()
+    }
+}
+
+fn shipped_load_change() -> Option<LoadChangeConfig> {
+    Some(LoadChangeConfig {
+        drift_sigma: 0.5,
+        threshold_sigma: 20.0,
+    })
 }
 
 fn default_partial_update_above() -> f64 {
@@ -210,7 +244,7 @@ impl Default for WheelchairEkfConfig {
             yaw_rate_process_noise_rad_s_per_sqrt_s: 0.004,
             wrench_force_noise_n: 1.0,
             wrench_moment_noise_n_m: 0.3,
-            jacobian_wrench_time_constant_s: 0.0,
+            jacobian_wrench_time_constant_s: None,
             jacobian_wrench_low_pass_below_mass_relative_std: default_low_pass_below(),
             degraded_wrench_force_noise_n: default_degraded_force_noise_n(),
             degraded_wrench_moment_noise_n_m: default_degraded_moment_noise_n_m(),
@@ -254,10 +288,9 @@ impl WheelchairEkfConfig {
         )?;
         non_negative("wrench_force_noise_n", self.wrench_force_noise_n)?;
         non_negative("wrench_moment_noise_n_m", self.wrench_moment_noise_n_m)?;
-        non_negative(
-            "jacobian_wrench_time_constant_s",
-            self.jacobian_wrench_time_constant_s,
-        )?;
+        if let Some(t) = self.jacobian_wrench_time_constant_s {
+            positive("jacobian_wrench_time_constant_s", t)?;
+        }
         non_negative(
             "jacobian_wrench_low_pass_below_mass_relative_std",
             self.jacobian_wrench_low_pass_below_mass_relative_std,
@@ -419,7 +452,7 @@ pub struct WheelchairEkf {
     r: Mat5,
     gamma_prev: Vector2<f64>,
     /// Low-pass of the interval wrenches up to the previous tick (the parameter Jacobian's
-    /// wrench when `jacobian_wrench_time_constant_s` > 0).
+    /// wrench when `jacobian_wrench_time_constant_s` is set).
     gamma_jac: Vector2<f64>,
     initialized: bool,
     pending_dt_s: f64,
@@ -822,15 +855,13 @@ impl WheelchairEkf {
         self.gamma_prev = gamma;
         // the parameter Jacobian's wrench: this tick's (the exact derivative), or a low-pass of
         // the earlier ticks' that this tick's noise has not entered yet (errors in variables)
-        let tau_j = self.cfg.jacobian_wrench_time_constant_s;
         let converged = mass_relative_std(self.x[5], self.p[(5, 5)])
             <= self.cfg.jacobian_wrench_low_pass_below_mass_relative_std;
-        let g_jac = if tau_j > 0.0 && converged {
-            self.gamma_jac
-        } else {
-            g_mid
+        let g_jac = match self.cfg.jacobian_wrench_time_constant_s {
+            Some(_) if converged => self.gamma_jac,
+            _ => g_mid,
         };
-        if tau_j > 0.0 {
+        if let Some(tau_j) = self.cfg.jacobian_wrench_time_constant_s {
             self.gamma_jac += (g_mid - self.gamma_jac) * (h / (tau_j + h));
         }
         let (xp, f) = transition_with(

@@ -79,15 +79,15 @@ pub struct BalanceConfig {
     /// balancer's torque, from which the model's increments run — not from the last raw sample
     /// at rest, whose noise the balancer would otherwise answer with a torque offset held
     /// through the gap (3–4 N·m from a 2.5σ sample at sensor noise ×2.3–2.9, the true lean rate
-    /// past its limit; docs/balancing.md). `None` (from code only: the tests of the rule) starts
-    /// from the last sample at zero acceleration. Typical 2–10; a file without the key gets the
-    /// shipped 3 (the lag is ≈ 1/(2π f), the noise passed ∝ α = 1 − exp(−2π f dt)).
+    /// past its limit; docs/balancing.md). 0 starts from the last sample at zero acceleration
+    /// (no filter). Typical 2–10; a file without the key gets the shipped 3 (the lag is
+    /// ≈ 1/(2π f), the noise passed ∝ α = 1 − exp(−2π f dt)).
     #[serde(default = "shipped_dead_reckon_filter_hz")]
-    pub dead_reckon_filter_hz: Option<f64>,
+    pub dead_reckon_filter_hz: f64,
 }
 
-fn shipped_dead_reckon_filter_hz() -> Option<f64> {
-    Some(3.0)
+fn shipped_dead_reckon_filter_hz() -> f64 {
+    3.0
 }
 
 impl BalanceConfig {
@@ -120,9 +120,7 @@ impl BalanceConfig {
         positive("yaw_torque_limit_n_m", self.yaw_torque_limit_n_m)?;
         positive("fall_lean_rad", self.fall_lean_rad)?;
         positive("ball_radius_m", self.ball_radius_m)?;
-        if let Some(f) = self.dead_reckon_filter_hz {
-            positive("dead_reckon_filter_hz", f)?;
-        }
+        non_negative("dead_reckon_filter_hz", self.dead_reckon_filter_hz)?;
         if self.fall_lean_rad <= self.lean_limit_rad {
             return Err(FieldError::new(
                 "fall_lean_rad",
@@ -539,12 +537,10 @@ impl Balancer {
     }
 
     /// Updates the filtered starting point of a gap from a fresh IMU sample and the torque
-    /// applied since the last one (`dead_reckon_filter_hz`; off without it or without a model).
+    /// applied since the last one (`dead_reckon_filter_hz`; off at 0 or without a model).
     fn track_gap_start(&mut self, imu: &ImuReading, dt: f64) {
-        let Some(f) = self.cfg.dead_reckon_filter_hz else {
-            return;
-        };
-        if self.model.is_none() {
+        let f = self.cfg.dead_reckon_filter_hz;
+        if f <= 0.0 || self.model.is_none() {
             return;
         }
         let lean = [imu.lean_x_rad, imu.lean_y_rad];

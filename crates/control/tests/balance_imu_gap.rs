@@ -16,11 +16,11 @@ mod common;
 const DT: f64 = 0.002;
 
 /// The shipped balancer with the model on or off; the gap starts from the last sample at rest
-/// (`dead_reckon_filter_hz = None`: the rule these tests check exactly).
+/// (`dead_reckon_filter_hz = 0`: the rule these tests check exactly).
 fn config(with_model: bool) -> BalanceConfig {
     BalanceConfig {
         dead_reckon_with_model: with_model,
-        dead_reckon_filter_hz: None,
+        dead_reckon_filter_hz: 0.0,
         ..common::lowlevel_config().balance
     }
 }
@@ -28,7 +28,7 @@ fn config(with_model: bool) -> BalanceConfig {
 /// The shipped balancer, model and gap-start filters on.
 fn filtered_config() -> BalanceConfig {
     let c = common::lowlevel_config().balance;
-    assert!(c.dead_reckon_with_model && c.dead_reckon_filter_hz.is_some());
+    assert!(c.dead_reckon_with_model && c.dead_reckon_filter_hz > 0.0);
     c
 }
 
@@ -277,7 +277,7 @@ fn a_gap_starts_from_the_filtered_lean_not_the_last_noisy_sample() {
         (rms_r - sigma_lean).abs() < 0.15 * sigma_lean,
         "raw start {rms_r}"
     );
-    let f_hz = filtered_config().dead_reckon_filter_hz.expect("shipped on");
+    let f_hz = filtered_config().dead_reckon_filter_hz;
     let alpha = 1.0 - (-2.0 * std::f64::consts::PI * f_hz * DT).exp();
     let predicted = (alpha / (2.0 - alpha)).sqrt() * sigma_lean;
     assert!(

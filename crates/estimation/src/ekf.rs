@@ -125,11 +125,11 @@ pub struct WheelchairEkfConfig {
     /// (this tick's enters after the prediction) leaves this tick's noise out. It must exceed
     /// the wrench noise's correlation time (the estimator's 10 Hz differentiators: 16 ms; one
     /// tick of lag did not help) and stay short against the chair's accelerations (0.2 s
-    /// stalled the first push). `None`: this tick's wrench (the exact derivative; the
+    /// stalled the first push). 0: this tick's wrench (no low-pass: the exact derivative; the
     /// `Default`, the plain EKF). A file without the key gets the shipped 0.04 s
     /// (docs/estimation.md §2).
     #[serde(default = "shipped_jacobian_wrench_time_constant_s")]
-    pub jacobian_wrench_time_constant_s: Option<f64>,
+    pub jacobian_wrench_time_constant_s: f64,
     /// The low-pass Jacobian applies only while the mass 1σ is at most this fraction of m̂
     /// (before, the exact one). The bias it removes builds up over seconds of little
     /// excitation; while φ₀ is still far off, the first push's large accelerations identify
@@ -170,9 +170,10 @@ pub struct WheelchairEkfConfig {
     /// without the table gets the shipped one, on).
     #[serde(default = "shipped_coulomb")]
     pub coulomb: CoulombConfig,
-    /// Detection of a sudden load change (our extension; `None`: off, as in `Default`; a file
-    /// without the table gets the shipped detector).
-    #[serde(default = "shipped_load_change")]
+    /// Detection of a sudden load change (our extension; `None`: off). A file without the
+    /// table gets it off: TOML has no null, so an absent table is the only way a file can say
+    /// "off" (the shipped file has it on).
+    #[serde(default)]
     pub load_change: Option<LoadChangeConfig>,
 
     /// Input plausibility limits.
@@ -185,8 +186,8 @@ fn default_parameter_update_fraction() -> f64 {
 
 // What a file without the key gets: the shipped value (config/controller/identification.toml;
 // test `config_defaults.rs`), where `Default` is the plain EKF the estimation tests start from.
-fn shipped_jacobian_wrench_time_constant_s() -> Option<f64> {
-    Some(0.04)
+fn shipped_jacobian_wrench_time_constant_s() -> f64 {
+    0.04
 }
 
 fn shipped_low_pass_below() -> f64 {
@@ -202,13 +203,6 @@ fn shipped_coulomb() -> CoulombConfig {
         enabled: true,
         ..CoulombConfig::default()
     }
-}
-
-fn shipped_load_change() -> Option<LoadChangeConfig> {
-    Some(LoadChangeConfig {
-        drift_sigma: 0.5,
-        threshold_sigma: 20.0,
-    })
 }
 
 fn default_partial_update_above() -> f64 {
@@ -244,7 +238,7 @@ impl Default for WheelchairEkfConfig {
             yaw_rate_process_noise_rad_s_per_sqrt_s: 0.004,
             wrench_force_noise_n: 1.0,
             wrench_moment_noise_n_m: 0.3,
-            jacobian_wrench_time_constant_s: None,
+            jacobian_wrench_time_constant_s: 0.0,
             jacobian_wrench_low_pass_below_mass_relative_std: default_low_pass_below(),
             degraded_wrench_force_noise_n: default_degraded_force_noise_n(),
             degraded_wrench_moment_noise_n_m: default_degraded_moment_noise_n_m(),
@@ -288,9 +282,10 @@ impl WheelchairEkfConfig {
         )?;
         non_negative("wrench_force_noise_n", self.wrench_force_noise_n)?;
         non_negative("wrench_moment_noise_n_m", self.wrench_moment_noise_n_m)?;
-        if let Some(t) = self.jacobian_wrench_time_constant_s {
-            positive("jacobian_wrench_time_constant_s", t)?;
-        }
+        non_negative(
+            "jacobian_wrench_time_constant_s",
+            self.jacobian_wrench_time_constant_s,
+        )?;
         non_negative(
             "jacobian_wrench_low_pass_below_mass_relative_std",
             self.jacobian_wrench_low_pass_below_mass_relative_std,
@@ -452,7 +447,7 @@ pub struct WheelchairEkf {
     r: Mat5,
     gamma_prev: Vector2<f64>,
     /// Low-pass of the interval wrenches up to the previous tick (the parameter Jacobian's
-    /// wrench when `jacobian_wrench_time_constant_s` is set).
+    /// wrench when `jacobian_wrench_time_constant_s` > 0).
     gamma_jac: Vector2<f64>,
     initialized: bool,
     pending_dt_s: f64,
@@ -857,11 +852,13 @@ impl WheelchairEkf {
         // the earlier ticks' that this tick's noise has not entered yet (errors in variables)
         let converged = mass_relative_std(self.x[5], self.p[(5, 5)])
             <= self.cfg.jacobian_wrench_low_pass_below_mass_relative_std;
-        let g_jac = match self.cfg.jacobian_wrench_time_constant_s {
-            Some(_) if converged => self.gamma_jac,
-            _ => g_mid,
+        let tau_j = self.cfg.jacobian_wrench_time_constant_s;
+        let g_jac = if tau_j > 0.0 && converged {
+            self.gamma_jac
+        } else {
+            g_mid
         };
-        if let Some(tau_j) = self.cfg.jacobian_wrench_time_constant_s {
+        if tau_j > 0.0 {
             self.gamma_jac += (g_mid - self.gamma_jac) * (h / (tau_j + h));
         }
         let (xp, f) = transition_with(

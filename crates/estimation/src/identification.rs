@@ -63,18 +63,15 @@ pub struct IdentificationConfig {
     /// Measured: with the partial update of docs/estimation.md §2 the 11.8 kg chair's estimate
     /// is within 10 % at a 1σ of 6–10 % while the strict gate still holds φ₀, and a 0.2 m/s
     /// step pushed with 60 kg meanwhile peaked at 0.33–0.41 m/s. Must be ≥
-    /// `publish_mass_relative_std`. `None`: one gate for both (as in `Default`); a file without
-    /// the key gets the shipped 0.15.
-    #[serde(default = "shipped_publish_lighter")]
+    /// `publish_mass_relative_std`. `None`: one gate for both; a file without the key gets
+    /// that (TOML has no null: an absent key is the only way a file can say "off"; the shipped
+    /// file sets 0.15).
+    #[serde(default)]
     pub publish_lighter_mass_relative_std: Option<f64>,
 }
 
 fn yes() -> bool {
     true
-}
-
-fn shipped_publish_lighter() -> Option<f64> {
-    Some(0.15)
 }
 
 /// Ticks of handle-force history kept for [`IdentificationConfig::align_wrench_to_tracker`]

@@ -42,7 +42,7 @@ fn ekf(tau_j_s: f64) -> WheelchairEkf {
         initial_parameters: truth_phi(),
         initial_parameter_std: [0.4, 0.05, 0.05, 0.05, 0.01],
         wrench_sampling: WrenchSampling::IntervalMean,
-        jacobian_wrench_time_constant_s: (tau_j_s > 0.0).then_some(tau_j_s),
+        jacobian_wrench_time_constant_s: tau_j_s,
         ..Default::default()
     };
     WheelchairEkf::new(cfg).expect("ekf")
@@ -195,7 +195,7 @@ fn the_low_pass_jacobian_waits_for_a_converged_mass() {
     let run = |tau_j_s: f64| {
         let cfg = WheelchairEkfConfig {
             wrench_sampling: WrenchSampling::IntervalMean,
-            jacobian_wrench_time_constant_s: (tau_j_s > 0.0).then_some(tau_j_s),
+            jacobian_wrench_time_constant_s: tau_j_s,
             jacobian_wrench_low_pass_below_mass_relative_std: 0.05,
             ..Default::default()
         };

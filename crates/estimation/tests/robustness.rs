@@ -492,14 +492,16 @@ fn configs_round_trip_through_toml_and_reject_unknown_fields() {
     assert!(toml::from_str::<WheelchairEkfConfig>(&bad).is_err());
     let bad = text.replace("[coulomb]", "[coulomb]\nc_rr = 0.01");
     assert!(text.contains("[coulomb]") && toml::from_str::<WheelchairEkfConfig>(&bad).is_err());
-    // an older config without the section still loads, with the Coulomb term off
+    // a config without the section loads with the shipped Coulomb term (on; the table's
+    // other values are `Default`'s)
     let start = text.find("[coulomb]").expect("section");
     let end = text[start + 1..]
         .find("\n[")
         .map_or(text.len(), |i| start + 1 + i + 1);
     let without = format!("{}{}", &text[..start], &text[end..]);
     let old: WheelchairEkfConfig = toml::from_str(&without).expect("de without [coulomb]");
-    assert!(!old.coulomb.enabled);
+    assert!(old.coulomb.enabled);
+    assert_eq!(old.coulomb.smoothing_m_s, e.coulomb.smoothing_m_s);
 }
 
 /// The chair starts at θ = 3.0 rad and turns across ±π: the wrapped innovation keeps the

@@ -1,6 +1,8 @@
 //! A config file that leaves out a key with a default gets the shipped value: each such key
 //! (or table) removed from the shipped `config/controller/identification.toml` and
 //! `config/controller/lowlevel.toml` — alone and all together — parses to the shipped config.
+//! The exceptions are the switches TOML can only express by absence (it has no null): an absent
+//! `publish_lighter_mass_relative_std` or `[ekf.load_change]` is off (checked below).
 //! (The pushing configs' defaults are the paper's law, the row without additions; each
 //! formulation's file sets its additions, so there is no one shipped value to default to.)
 #![allow(missing_docs)]
@@ -44,16 +46,14 @@ fn identification_keys_left_out_get_the_shipped_values() {
     let text = std::fs::read_to_string(root().join("config/controller/identification.toml"))
         .expect("read");
     let shipped = identification(&text);
-    let defaulted: [&[&str]; 12] = [
+    let defaulted: [&[&str]; 10] = [
         &["align_wrench_to_tracker"],
-        &["publish_lighter_mass_relative_std"],
         &["ekf", "degraded_wrench_force_noise_n"],
         &["ekf", "degraded_wrench_moment_noise_n_m"],
         &["ekf", "jacobian_wrench_time_constant_s"],
         &["ekf", "jacobian_wrench_low_pass_below_mass_relative_std"],
         &["ekf", "parameter_update_fraction"],
         &["ekf", "coulomb"],
-        &["ekf", "load_change"],
         &["ekf", "coulomb_fields"],
         &["rls", "coulomb"],
         &["rls", "coulomb_fields"],

@@ -133,7 +133,7 @@ fn regression_a_noisy_last_imu_sample_held_through_the_gap_tipped_the_body() {
                     sc.sim.sensors.noise_scale *= 3.0;
                     sc.file.seed = 1000 + k as u64;
                     if let Some(f) = filter_hz {
-                        sc.lowlevel.balance.dead_reckon_filter_hz = (f > 0.0).then_some(f);
+                        sc.lowlevel.balance.dead_reckon_filter_hz = f;
                     }
                 })
             })

@@ -599,7 +599,7 @@ pub fn draw_wide(
     seed: u64,
     perturb: bool,
 ) -> Result<Case, ScenarioError> {
-    use attendant_model::wheelchair::{WheelchairMass, WheelchairModel};
+    use attendant_model::wheelchair::WheelchairModel;
     use attendant_sim::Disturbance;
 
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -648,20 +648,8 @@ pub fn draw_wide(
     let px = rng.random_range(0.05 * wb..0.9 * wb);
     let max_y = 0.3 * cfg.geometry.rear_track_m;
     let py = rng.random_range(-max_y..max_y);
-    let total = empty.total_mass_kg + payload_kg;
-    let com = |e: f64, p: f64| (empty.total_mass_kg * e + payload_kg * p) / total;
-    let (cx, cy) = (com(empty.com_x_m, px), com(empty.com_y_m, py));
-    // yaw inertia about the loaded CoM: the chair's and a seated person's own (≈ 0.02 kg·m² per
-    // kg, an order-of-magnitude assumption), each moved by the parallel-axis term
-    let d2 = |x: f64, y: f64| (x - cx).powi(2) + (y - cy).powi(2);
-    let loaded = WheelchairMass {
-        total_mass_kg: total,
-        com_x_m: cx,
-        com_y_m: cy,
-        yaw_inertia_com_kg_m2: empty.yaw_inertia_com_kg_m2
-            + empty.total_mass_kg * d2(empty.com_x_m, empty.com_y_m)
-            + payload_kg * (0.02 + d2(px, py)),
-    };
+    // a seated person's own yaw inertia ≈ 0.02 kg·m² per kg (an order-of-magnitude assumption)
+    let loaded = empty.with_payload(payload_kg, [px, py], 0.02);
     let (fb, fr) = (rng.random_range(0.5..2.0), rng.random_range(0.5..4.0));
     cfg.friction.bearing_mu_s_per_m *= fb;
     cfg.friction.rolling_resistance_coeff *= fr;

@@ -47,16 +47,11 @@ fn run(v: Variant, payload_kg: f64, floor: f64, parameters: ParameterSource) -> 
     .expect("scenario");
     let chair = sc.wheelchair.as_ref().expect("chair");
     let mut cfg = chair.config().clone();
-    let empty = cfg.mass;
-    // the payload sits 0.15 m ahead of the axle (a seated person), its yaw inertia a
-    // 0.40 × 0.45 m block
-    let total = empty.total_mass_kg + payload_kg;
-    cfg.mass.com_x_m = (empty.total_mass_kg * empty.com_x_m + payload_kg * 0.15) / total;
-    cfg.mass.yaw_inertia_com_kg_m2 = empty.yaw_inertia_com_kg_m2
-        + payload_kg * (0.16 + 0.2025) / 12.0
-        + empty.total_mass_kg * (empty.com_x_m - cfg.mass.com_x_m).powi(2)
-        + payload_kg * (0.15 - cfg.mass.com_x_m).powi(2);
-    cfg.mass.total_mass_kg = total;
+    // the payload sits 0.15 m ahead of the axle (a seated person), its own yaw inertia a
+    // 0.40 × 0.45 m block's
+    cfg.mass = cfg
+        .mass
+        .with_payload(payload_kg, [0.15, 0.0], (0.16 + 0.2025) / 12.0);
     cfg.friction.rolling_resistance_coeff *= floor;
     sc.wheelchair =
         Some(WheelchairModel::new(cfg, sc.robot.config.gravity_m_s2).expect("chair model"));

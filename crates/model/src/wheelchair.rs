@@ -57,6 +57,33 @@ pub struct WheelchairMass {
     pub yaw_inertia_com_kg_m2: f64,
 }
 
+impl WheelchairMass {
+    /// The chair with a payload (a seated person, luggage) of `payload_kg` whose CoM sits at
+    /// `at_m` = (x, y) in {W}, m, and whose own yaw inertia about its CoM is
+    /// `own_yaw_inertia_per_kg_m2` per kilogram (a seated adult ≈ 0.02–0.03 m²): masses add, the
+    /// CoM is the mass-weighted mean, the yaw inertias add about the loaded CoM by the
+    /// parallel-axis theorem.
+    pub fn with_payload(
+        &self,
+        payload_kg: f64,
+        at_m: [f64; 2],
+        own_yaw_inertia_per_kg_m2: f64,
+    ) -> Self {
+        let total = self.total_mass_kg + payload_kg;
+        let com = |e: f64, p: f64| (self.total_mass_kg * e + payload_kg * p) / total;
+        let (cx, cy) = (com(self.com_x_m, at_m[0]), com(self.com_y_m, at_m[1]));
+        let d2 = |x: f64, y: f64| (x - cx).powi(2) + (y - cy).powi(2);
+        Self {
+            total_mass_kg: total,
+            com_x_m: cx,
+            com_y_m: cy,
+            yaw_inertia_com_kg_m2: self.yaw_inertia_com_kg_m2
+                + self.total_mass_kg * d2(self.com_x_m, self.com_y_m)
+                + payload_kg * (own_yaw_inertia_per_kg_m2 + d2(at_m[0], at_m[1])),
+        }
+    }
+}
+
 /// Wheel and handle geometry, all in metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

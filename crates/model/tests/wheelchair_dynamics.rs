@@ -256,3 +256,40 @@ fn coriolis_term_is_energy_neutral_and_has_both_rows() {
     assert!(c.dot(&speed.to_vector()).abs() < 1e-12);
     assert!(c[0].abs() > 0.1 && c[1].abs() > 0.1, "{c:?}");
 }
+
+/// `WheelchairMass::with_payload` against an independent composition: both bodies' yaw inertias
+/// taken about the axle midpoint (the origin of {W}), summed, and moved back to the loaded CoM —
+/// `I_c = Σ (I_i + m_i |r_i|²) − M |c|²` — instead of about the loaded CoM directly.
+#[test]
+fn a_payload_adds_its_mass_moment_and_inertia_about_the_loaded_com() {
+    use attendant_model::wheelchair::WheelchairMass;
+    let empty = WheelchairMass {
+        total_mass_kg: 11.8,
+        com_x_m: 0.05,
+        com_y_m: 0.01,
+        yaw_inertia_com_kg_m2: 0.9,
+    };
+    let (m_p, r_p, own_per_kg) = (67.6, [0.15, -0.04], 0.03);
+    let loaded = empty.with_payload(m_p, r_p, own_per_kg);
+    let m = empty.total_mass_kg + m_p;
+    let c = [
+        (empty.total_mass_kg * empty.com_x_m + m_p * r_p[0]) / m,
+        (empty.total_mass_kg * empty.com_y_m + m_p * r_p[1]) / m,
+    ];
+    let about_origin = empty.yaw_inertia_com_kg_m2
+        + empty.total_mass_kg * (empty.com_x_m.powi(2) + empty.com_y_m.powi(2))
+        + m_p * own_per_kg
+        + m_p * (r_p[0].powi(2) + r_p[1].powi(2));
+    let want = about_origin - m * (c[0].powi(2) + c[1].powi(2));
+    assert!((loaded.total_mass_kg - m).abs() < 1e-12);
+    assert!((loaded.com_x_m - c[0]).abs() < 1e-12 && (loaded.com_y_m - c[1]).abs() < 1e-12);
+    assert!(
+        (loaded.yaw_inertia_com_kg_m2 - want).abs() < 1e-9,
+        "{} vs {want}",
+        loaded.yaw_inertia_com_kg_m2
+    );
+    // no payload: the chair unchanged
+    let same = empty.with_payload(0.0, r_p, own_per_kg);
+    assert!((same.com_x_m - empty.com_x_m).abs() < 1e-15);
+    assert!((same.yaw_inertia_com_kg_m2 - empty.yaw_inertia_com_kg_m2).abs() < 1e-15);
+}

@@ -72,6 +72,22 @@ fn inputs(n: usize) -> Vec<ChairInput> {
         .collect()
 }
 
+/// Steps `ekf` once outside the count (first-tick set-up), then over the rest of `data`:
+/// the allocations those ticks made and the last output.
+fn ekf_allocations(
+    ekf: &mut WheelchairEkf,
+    data: &[ChairInput],
+) -> (u64, attendant_estimation::ekf::EkfOutput) {
+    let _ = ekf.step(&data[0], 0.01);
+    let mut last = None;
+    let info = allocation_counter::measure(|| {
+        for i in &data[1..] {
+            last = Some(ekf.step(i, 0.01));
+        }
+    });
+    (info.count_total, last.expect("ran"))
+}
+
 #[test]
 fn ekf_step_does_not_allocate() {
     let data = inputs(2000);
@@ -84,15 +100,9 @@ fn ekf_step_does_not_allocate() {
             ..Default::default()
         })
         .expect("ekf");
-        let _ = ekf.step(&data[0], 0.01);
-        let mut last = None;
-        let info = allocation_counter::measure(|| {
-            for i in &data[1..] {
-                last = Some(ekf.step(i, 0.01));
-            }
-        });
-        assert!(last.expect("ran").parameters.mass_kg.is_finite());
-        assert_eq!(info.count_total, 0, "coulomb {coulomb}: {info:?}");
+        let (allocations, last) = ekf_allocations(&mut ekf, &data);
+        assert!(last.parameters.mass_kg.is_finite());
+        assert_eq!(allocations, 0, "coulomb {coulomb}");
     }
 }
 
@@ -113,17 +123,10 @@ fn ekf_step_with_load_change_resets_does_not_allocate() {
         ..Default::default()
     })
     .expect("ekf");
-    let _ = ekf.step(&data[0], 0.01);
-    let mut last = None;
-    let info = allocation_counter::measure(|| {
-        for i in &data[1..] {
-            last = Some(ekf.step(i, 0.01));
-        }
-    });
-    let last = last.expect("ran");
+    let (allocations, last) = ekf_allocations(&mut ekf, &data);
     assert!(last.load_changes > 0, "the reset path never ran");
     assert!(last.parameters.mass_kg.is_finite());
-    assert_eq!(info.count_total, 0, "{info:?}");
+    assert_eq!(allocations, 0);
 }
 
 #[test]

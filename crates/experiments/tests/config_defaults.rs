@@ -30,7 +30,10 @@ fn remove(table: &mut toml::Table, path: &[&str]) -> bool {
     t.remove(*last).is_some()
 }
 
-fn identification(text: &str) -> IdentificationConfig {
+/// Whether a switch of the identification config is on.
+type Switch = fn(&IdentificationConfig) -> bool;
+
+fn try_identification(text: &str) -> Result<IdentificationConfig, String> {
     parse_identification(
         text,
         Path::new("identification.toml"),
@@ -38,7 +41,11 @@ fn identification(text: &str) -> IdentificationConfig {
         0.56,
         9.80665,
     )
-    .expect("parse")
+    .map_err(|e| e.to_string())
+}
+
+fn identification(text: &str) -> IdentificationConfig {
+    try_identification(text).expect("parse")
 }
 
 #[test]
@@ -87,19 +94,31 @@ fn identification_keys_left_out_get_the_shipped_values() {
         identification(&toml::to_string(&all).expect("toml")),
         shipped
     );
+    // the switches an absent key turns off (shipped on)
+    let switches: [(&[&str], Switch); 2] = [
+        (&["publish_lighter_mass_relative_std"], |c| {
+            c.publish_lighter_mass_relative_std.is_some()
+        }),
+        (&["ekf", "load_change"], |c| c.ekf.load_change.is_some()),
+    ];
+    for (path, on) in switches {
+        assert!(on(&shipped), "{path:?}: shipped on");
+        let mut one: toml::Table = toml::from_str(&text).expect("toml");
+        assert!(
+            remove(&mut one, path),
+            "{path:?} is not in the shipped file"
+        );
+        assert!(
+            !on(&identification(&toml::to_string(&one).expect("toml"))),
+            "{path:?} left out is off"
+        );
+    }
     // a Coulomb table must say whether it is on: the two estimators ship different answers
     let mut no_enabled: toml::Table = toml::from_str(&text).expect("toml");
     assert!(remove(&mut no_enabled, &["ekf", "coulomb", "enabled"]));
-    assert!(
-        parse_identification(
-            &toml::to_string(&no_enabled).expect("toml"),
-            Path::new("identification.toml"),
-            ChairEstimatorKind::Ekf,
-            0.56,
-            9.80665,
-        )
-        .is_err()
-    );
+    let e = try_identification(&toml::to_string(&no_enabled).expect("toml"))
+        .expect_err("enabled is required");
+    assert!(e.contains("enabled"), "{e}");
 }
 
 #[test]
